@@ -1,0 +1,57 @@
+"""Small helpers: atomic writes, JSON sanitising."""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import tempfile
+from pathlib import Path
+
+from .errors import InputError
+
+
+def clean_json(obj):
+    """Replace NaN/inf by None and numpy scalars by Python numbers, recursively."""
+    if isinstance(obj, dict):
+        return {k: clean_json(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [clean_json(v) for v in obj]
+    if hasattr(obj, "item") and not isinstance(obj, (str, bytes)):
+        try:
+            obj = obj.item()
+        except (ValueError, AttributeError):
+            pass
+    if isinstance(obj, float) and not math.isfinite(obj):
+        return None
+    return obj
+
+
+def atomic_write_text(path: str | os.PathLike, text: str, protect=()) -> None:
+    """Write ``text`` to ``path`` through a temporary file in the same directory and a
+    rename, so that a reader never sees a partial file and a failure leaves any previous
+    file intact. Refuses to overwrite any of the ``protect`` paths (the inputs)."""
+    p = Path(path)
+    for q in protect:
+        if q is not None and p.exists() and Path(q).exists() and os.path.samefile(p, q):
+            raise InputError(p, "refusing to overwrite an input file with results")
+    if p.is_dir():
+        raise InputError(p, "is a directory; give a file name for the output")
+    parent = p.parent if str(p.parent) else Path(".")
+    if not parent.is_dir():
+        raise InputError(p, f"output directory {str(parent)!r} does not exist")
+    fd, tmp = tempfile.mkstemp(prefix=f".{p.name}.", suffix=".tmp", dir=parent)
+    try:
+        with os.fdopen(fd, "w", newline="") as f:
+            f.write(text)
+        os.replace(tmp, p)
+    except BaseException:
+        try:
+            os.unlink(tmp)
+        except OSError:
+            pass
+        raise
+
+
+def dumps_json(obj) -> str:
+    return json.dumps(clean_json(obj), indent=2, allow_nan=False) + "\n"

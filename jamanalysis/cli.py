@@ -1,0 +1,194 @@
+"""The ``jamanalyze`` command line."""
+
+from __future__ import annotations
+
+import argparse
+import io
+import sys
+import warnings
+from pathlib import Path
+
+from . import __version__
+from ._util import atomic_write_text, dumps_json
+from .errors import BackendError, InputError
+
+PROG = "jamanalyze"
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse with one-line errors (exit 2)."""
+
+    def error(self, message):
+        raise InputError(None, message)
+
+
+def _contact_columns(text: str | None) -> dict | None:
+    if not text:
+        return None
+    out = {}
+    for part in text.split(","):
+        role, sep, name = part.partition("=")
+        if not sep or not role.strip() or not name.strip():
+            raise InputError("--contact-columns", f"expected ROLE=COLUMN[,ROLE=COLUMN...], got {part!r}")
+        out[role.strip()] = name.strip()
+    return out
+
+
+def _nonneg_float(name):
+    def conv(text):
+        try:
+            v = float(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{name} must be a number, not {text!r}") from None
+        if not v >= 0 or v == float("inf"):
+            raise argparse.ArgumentTypeError(f"{name} must be a finite non-negative number, not {text!r}")
+        return v
+    return conv
+
+
+def _nonneg_int(text):
+    try:
+        v = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be a non-negative integer, not {text!r}") from None
+    if v < 0:
+        raise argparse.ArgumentTypeError(f"must be a non-negative integer, not {text!r}")
+    return v
+
+
+TABLE_FIELDS = (
+    ("timestep", "{}"), ("n_particles", "{}"), ("n_contacts", "{}"), ("n_rattlers", "{}"),
+    ("rattler_fraction", "{:.4f}"), ("rattler_cascade", "{}"), ("phi", "{:.6f}"), ("phi_all", "{:.6f}"),
+    ("Z", "{:.4f}"), ("Z_all", "{:.4f}"), ("f_slide", "{:.4f}"), ("pressure", "{:.6e}"),
+)
+
+
+def format_table(records: list[dict]) -> str:
+    """A readable table of analysis records (one column per frame)."""
+    out = io.StringIO()
+    width = max(len(k) for k, _ in TABLE_FIELDS) + 2
+    for k, fmt in TABLE_FIELDS:
+        cells = []
+        for r in records:
+            v = r.get(k)
+            cells.append("-" if v is None else fmt.format(v))
+        out.write(f"{k:<{width}}" + "  ".join(f"{c:>14}" for c in cells) + "\n")
+    for key in ("pressure_tensor", "kinetic_pressure_tensor"):
+        for comp in ("xx", "yy", "zz", "xy", "xz", "yz"):
+            cells = []
+            for r in records:
+                t = r.get(key)
+                cells.append("-" if t is None else f"{t[comp]:.6e}")
+            if all(c == "-" for c in cells):
+                continue
+            label = ("P" if key == "pressure_tensor" else "P_kin") + "_" + comp
+            out.write(f"{label:<{width}}" + "  ".join(f"{c:>14}" for c in cells) + "\n")
+    return out.getvalue()
+
+
+def cmd_analyze(args) -> int:
+    from .analysis import Packing
+    from .pipeline import iter_frames, parse_frame_selector
+
+    select = parse_frame_selector(args.frame)
+    if args.mu is not None and args.mu < 0:
+        raise InputError("--mu", "must be non-negative")
+    if not 0 <= args.slide_tol < 1:
+        raise InputError("--slide-tol", "must be in [0, 1)")
+    protect = [args.atoms, args.contacts]
+    records = []
+    per_particle = []
+    notes_seen = set()
+    interactive = sys.stderr.isatty()
+    for k, (frame, contacts) in enumerate(iter_frames(
+            args.atoms, args.contacts, frame=select, contact_columns=_contact_columns(args.contact_columns),
+            radius=args.radius, warn=lambda m: print(f"{PROG}: warning: {m}", file=sys.stderr))):
+        if interactive and select == "all":
+            print(f"\r{PROG}: frame {k} (timestep {frame.timestep})", end="", file=sys.stderr, flush=True)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")  # reported through the record's notes below
+            p = Packing(mu=args.mu, min_contacts=args.min_contacts, slide_tol=args.slide_tol).compute(frame, contacts)
+        rec = p.record
+        for note in rec["notes"]:
+            if note.startswith("rattler cascade"):
+                print(f"{PROG}: warning: timestep {rec['timestep']}: {note}", file=sys.stderr)
+            elif note not in notes_seen:
+                notes_seen.add(note)
+                print(f"{PROG}: note: {note}", file=sys.stderr)
+        records.append(rec)
+        if args.per_particle:
+            per_particle.append((frame, p.z, p.rattler))
+    if interactive and select == "all":
+        print(file=sys.stderr)
+    if args.per_particle:
+        buf = io.StringIO()
+        multi = select == "all"
+        buf.write("timestep,id,z,rattler\n" if multi else "id,z,rattler\n")
+        for frame, z, rat in per_particle:
+            prefix = f"{frame.timestep}," if multi else ""
+            for pid, zi, ri in zip(frame.ids.tolist(), z.tolist(), rat.tolist()):
+                buf.write(f"{prefix}{pid},{zi},{int(ri)}\n")
+        atomic_write_text(args.per_particle, buf.getvalue(), protect)
+    payload = records if select == "all" else records[0]
+    if args.json == "-":
+        sys.stdout.write(dumps_json(payload))
+    elif args.json:
+        atomic_write_text(args.json, dumps_json(payload), protect)
+    if args.json != "-":
+        sys.stdout.write(format_table(records))
+    return 0
+
+
+def cmd_demo(args) -> int:
+    from .demo import run_demo
+    return run_demo(Path(args.out))
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = _Parser(prog=PROG, description="Analysis of frictional granular packings from LAMMPS-format dumps.")
+    p.add_argument("--version", action="version", version=f"%(prog)s {__version__}")
+    sub = p.add_subparsers(dest="command", parser_class=_Parser, metavar="COMMAND")
+    sub.required = True
+
+    a = sub.add_parser("analyze", help="phi, Z, rattlers, mobilization and stress of dumped packings",
+                       description="Analyse frames of a LAMMPS atom dump (and optionally a local contact dump).")
+    a.add_argument("atoms", metavar="ATOMS", help="atom dump (text or .gz)")
+    a.add_argument("--contacts", metavar="LOCAL", help="local contact dump (default layout: patom1 patom2 "
+                   "dist force p1 p2 p3 p4); without it contacts come from positions")
+    a.add_argument("--contact-columns", metavar="ROLE=COL,...",
+                   help="map roles id1,id2,dist,fn,ftx,fty,ftz to the contact dump's column names")
+    a.add_argument("--mu", type=float, help="sliding friction coefficient (for mobilization, f_slide and the default z_min)")
+    a.add_argument("--frame", default="last", help="last (default), all, or a frame index (negative from the end)")
+    a.add_argument("--min-contacts", type=_nonneg_int, metavar="K", help="z_min of the rattler rule (default 4 if mu > 0.01 else 6)")
+    a.add_argument("--slide-tol", type=_nonneg_float("--slide-tol"), default=0.01, metavar="T",
+                   help="f_slide counts contacts with F_s/(mu F_n) >= 1 - T (default 0.01)")
+    a.add_argument("--radius", type=_nonneg_float("--radius"), help="radius for dumps without a radius/diameter column")
+    a.add_argument("--json", metavar="OUT", help="write JSON to OUT ('-' for stdout)")
+    a.add_argument("--per-particle", metavar="OUT.csv", help="write id,z,rattler per particle")
+    a.set_defaults(func=cmd_analyze)
+
+    d = sub.add_parser("demo", help="analyse the shipped example packing and write a report")
+    d.add_argument("--out", default="demo-report", help="output directory (default demo-report)")
+    d.set_defaults(func=cmd_demo)
+    return p
+
+
+def main(argv=None) -> int:
+    try:
+        args = build_parser().parse_args(argv)
+        return args.func(args)
+    except InputError as e:
+        print(f"{PROG}: error: {e}", file=sys.stderr)
+        return 2
+    except BackendError as e:
+        print(f"{PROG}: error: {e}", file=sys.stderr)
+        return 3
+    except KeyboardInterrupt:
+        print(f"{PROG}: interrupted", file=sys.stderr)
+        return 130
+    except BrokenPipeError:
+        return 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())

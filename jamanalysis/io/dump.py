@@ -1,0 +1,503 @@
+"""LAMMPS dump readers: per-atom (``dump custom``/``atom``) and local (``dump local``) files.
+
+Both stream frame by frame (plain text or gzip) and parse each frame's block of lines with
+pandas' C parser into float64 arrays. Any column order is accepted; coordinates may be
+wrapped (``x``), unwrapped (``xu``), scaled (``xs``) or scaled-unwrapped (``xsu``), with
+optional image flags; boxes may be orthogonal, restricted triclinic (``xy xz yz``) or
+general triclinic (``abc origin``); boundary flags (``pp``, ``fm``, ...) are kept.
+"""
+
+from __future__ import annotations
+
+import io
+import os
+import warnings
+from collections import deque
+from dataclasses import dataclass
+from typing import Iterator, Sequence
+
+import numpy as np
+import pandas as pd
+
+from ..box import Box
+from ..errors import InputError
+from ..frame import Frame
+from ._lines import LineSource
+
+__all__ = ["DumpReader", "LocalDumpReader", "LocalFrame", "read_frame", "CONTACT_ROLES",
+           "DEFAULT_CONTACT_LAYOUT", "FrameSelector"]
+
+FrameSelector = "str | int"
+
+#: Roles a local contact dump column can play.
+CONTACT_ROLES = ("id1", "id2", "dist", "fn", "ftx", "fty", "ftz", "ftmag")
+#: Default layout: ``compute property/local patom1 patom2`` then
+#: ``compute pair/local dist force p1 p2 p3 p4`` (gran/hooke/history: p1-p3 tangential
+#: force on atom 1, p4 its magnitude; ``force`` is the signed normal force).
+DEFAULT_CONTACT_LAYOUT = CONTACT_ROLES
+
+_INT_COLUMNS = {"id", "type", "ix", "iy", "iz", "mol", "proc"}
+_POSITION_SETS = (("x", "y", "z"), ("xu", "yu", "zu"), ("xs", "ys", "zs"), ("xsu", "ysu", "zsu"))
+
+
+@dataclass
+class _Header:
+    timestep: int
+    n: int
+    box: Box
+    columns: list[str]
+    line: int  # line number of the first data line
+    time: float | None = None
+
+
+def _bad(path, msg, line):
+    return InputError(path, msg, f"line {line}")
+
+
+def _read_header(src: LineSource, data_item: str) -> _Header | None:
+    """Read one frame header up to and including ``ITEM: <data_item> ...``; None at EOF."""
+    path = src.path
+    line = src.readline()
+    while line is not None and not line.strip():
+        line = src.readline()
+    if line is None:
+        return None
+    text = line.decode("utf-8", "replace").strip()
+    if text != "ITEM: TIMESTEP":
+        raise _bad(path, f"expected 'ITEM: TIMESTEP', found {text[:40]!r}", src.lineno)
+    timestep = None
+    n = None
+    box = None
+    time = None
+    count_item = "NUMBER OF ATOMS" if data_item == "ATOMS" else "NUMBER OF ENTRIES"
+
+    def value_line(what):
+        v = src.readline()
+        if v is None:
+            raise _bad(path, f"file ends inside the frame header (expected {what})", src.lineno)
+        return v.decode("utf-8", "replace").strip()
+
+    pending = "TIMESTEP"
+    while True:
+        if pending == "TIMESTEP":
+            v = value_line("the timestep")
+            try:
+                timestep = int(v.split()[0])
+            except (ValueError, IndexError):
+                raise _bad(path, f"timestep is not an integer: {v[:40]!r}", src.lineno) from None
+        raw = src.readline()
+        if raw is None:
+            raise _bad(path, f"file ends inside the frame header (no 'ITEM: {data_item}' line)", src.lineno)
+        item = raw.decode("utf-8", "replace").strip()
+        if not item.startswith("ITEM:"):
+            raise _bad(path, f"expected an 'ITEM:' line, found {item[:40]!r}", src.lineno)
+        key = item[5:].strip()
+        pending = ""
+        if key == "UNITS":
+            value_line("the units")
+        elif key == "TIME":
+            v = value_line("the time")
+            try:
+                time = float(v)
+            except ValueError:
+                raise _bad(path, f"time is not a number: {v[:40]!r}", src.lineno) from None
+        elif key == count_item:
+            v = value_line("the count")
+            try:
+                n = int(v)
+            except ValueError:
+                raise _bad(path, f"count is not an integer: {v[:40]!r}", src.lineno) from None
+            if n < 0:
+                raise _bad(path, f"negative count {n}", src.lineno)
+        elif key.startswith("BOX BOUNDS"):
+            box = _read_bounds(src, key[len("BOX BOUNDS"):].split())
+        elif key.startswith(data_item) and (len(key) == len(data_item) or key[len(data_item)] == " "):
+            columns = key[len(data_item):].split()
+            break
+        elif key.startswith("ATOMS") or key.startswith("ENTRIES") or key.startswith("NUMBER OF"):
+            kind = "atom" if data_item == "ATOMS" else "local"
+            raise _bad(path, f"this is not a {kind} dump ('ITEM: {key[:30]}')", src.lineno)
+        else:
+            raise _bad(path, f"unknown header item 'ITEM: {key[:30]}'", src.lineno)
+    if n is None:
+        raise _bad(path, f"frame header has no 'ITEM: {count_item}'", src.lineno)
+    if box is None:
+        raise _bad(path, "frame header has no 'ITEM: BOX BOUNDS'", src.lineno)
+    if not columns:
+        raise _bad(path, f"'ITEM: {data_item}' line names no columns", src.lineno)
+    return _Header(timestep, n, box, _dedupe(columns), src.lineno + 1, time)
+
+
+def _dedupe(columns: list[str]) -> list[str]:
+    seen: dict[str, int] = {}
+    out = []
+    for c in columns:
+        if c in seen:
+            seen[c] += 1
+            out.append(f"{c}.{seen[c]}")
+        else:
+            seen[c] = 0
+            out.append(c)
+    return out
+
+
+def _read_bounds(src: LineSource, words: list[str]) -> Box:
+    path = src.path
+    general = len(words) >= 2 and words[0] == "abc" and words[1] == "origin"
+    tilted = len(words) >= 3 and words[:3] == ["xy", "xz", "yz"]
+    flags = words[2:] if general else words[3:] if tilted else words
+    if not flags:
+        flags = ["pp", "pp", "pp"]  # very old dumps carry no flags: LAMMPS's default
+    if len(flags) != 3 or any(len(f) != 2 or set(f) - set("pfsm") for f in flags):
+        raise _bad(path, f"bad boundary flags {' '.join(flags)!r}", src.lineno)
+    rows = []
+    for _ in range(3):
+        raw = src.readline()
+        if raw is None:
+            raise _bad(path, "file ends inside the box bounds", src.lineno)
+        try:
+            rows.append([float(v) for v in raw.split()])
+        except ValueError:
+            raise _bad(path, f"box bounds are not numbers: {raw[:40].decode('utf-8', 'replace')!r}", src.lineno) from None
+        want = 4 if general else 3 if tilted else 2
+        if len(rows[-1]) < want:
+            raise _bad(path, f"box bounds line needs {want} numbers", src.lineno)
+        if not np.all(np.isfinite(rows[-1][:want])):
+            raise _bad(path, "box bounds are not finite", src.lineno)
+    b = np.array([r[:4 if general else 3 if tilted else 2] for r in rows])
+    if general:
+        h = b[:, :3].T  # rows are a, b, c → columns
+        return Box(h=h, origin=b[:, 3], boundary=tuple(flags))
+    if tilted:
+        return Box.from_lammps_bounding(b[:, :2], tilt=b[:, 2], boundary=tuple(flags))
+    return Box.from_lammps_bounding(b, boundary=tuple(flags))
+
+
+def _parse_block(path, block: bytes, header: _Header, usecols: Sequence[str], int_cols: set[str], where: str) -> pd.DataFrame:
+    dtype = {c: (np.int64 if c in int_cols else np.float64) for c in usecols}
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("error")
+            df = pd.read_csv(io.BytesIO(block), sep=r"\s+", header=None, names=header.columns,
+                             usecols=list(usecols), dtype=dtype, index_col=False, engine="c")
+    except pd.errors.ParserWarning:
+        raise InputError(path, f"data lines have more fields than the {len(header.columns)} named columns", where) from None
+    except (ValueError, OverflowError, pd.errors.ParserError) as e:
+        msg = str(e).strip().splitlines()[-1] if str(e).strip() else type(e).__name__
+        if "int64" in msg or "integer" in msg.lower() or "safely" in msg:
+            msg = "an integer column (id, type or image flag) holds a non-integer value"
+        raise InputError(path, f"malformed data ({msg[:80]})", where) from None
+    if len(df) != header.n:
+        raise InputError(path, f"expected {header.n} data lines, found {len(df)}", where)
+    return df
+
+
+def _check_finite(path, df: pd.DataFrame, cols, where):
+    for c in cols:
+        a = df[c].to_numpy()
+        if a.dtype.kind == "f" and not np.all(np.isfinite(a)):
+            k = int(np.flatnonzero(~np.isfinite(a))[0])
+            what = "missing value" if np.isnan(a[k]) else "infinite value"
+            raise InputError(path, f"{what} in column '{c}' (data line {k + 1} of the frame; truncated line?)", where)
+
+
+class _FrameFile:
+    """Shared frame iteration/selection over one dump file."""
+
+    data_item = "ATOMS"
+
+    def __init__(self, path: str | os.PathLike):
+        self.path = os.fspath(path)
+
+    def _blocks(self, select, keep_all: bool = True) -> Iterator[tuple[int, _Header, bytes]]:
+        """Yield (frame index, header, raw block) of the selected frames."""
+        with LineSource(self.path) as src:
+            hist: deque = deque(maxlen=1)
+            want_last = select == "last"
+            neg = isinstance(select, int) and select < 0
+            if neg:
+                hist = deque(maxlen=-select)
+            k = -1
+            found_any = False
+            while True:
+                header = _read_header(src, self.data_item)
+                if header is None:
+                    break
+                found_any = True
+                k += 1
+                take = select == "all" or want_last or neg or (isinstance(select, int) and select == k)
+                if isinstance(select, set):
+                    take = header.timestep in select
+                block, got = src.block(header.n, keep=take)
+                if got != header.n:
+                    raise InputError(self.path, f"file ends inside a frame: expected {header.n} data lines, found {got}",
+                                     f"frame {k}, timestep {header.timestep}")
+                if not take:
+                    continue
+                if want_last or neg:
+                    hist.append((k, header, block))
+                else:
+                    yield k, header, block
+                    if isinstance(select, int):
+                        return
+            if not found_any:
+                raise InputError(self.path, "file is empty (no frames)")
+            if want_last and hist:
+                yield hist[-1]
+            elif neg:
+                if len(hist) < -select:
+                    raise InputError(self.path, f"frame {select} requested but the file has {k + 1} frames")
+                yield hist[0]
+            elif isinstance(select, int) and select > k:
+                raise InputError(self.path, f"frame {select} requested but the file has {k + 1} frames")
+
+    def timesteps(self) -> list[int]:
+        """Timesteps of all frames (a fast scan that parses headers only)."""
+        out = []
+        with LineSource(self.path) as src:
+            while True:
+                h = _read_header(src, self.data_item)
+                if h is None:
+                    break
+                _, got = src.block(h.n, keep=False)
+                if got != h.n:
+                    raise InputError(self.path, f"file ends inside a frame: expected {h.n} data lines, found {got}",
+                                     f"timestep {h.timestep}")
+                out.append(h.timestep)
+        if not out:
+            raise InputError(self.path, "file is empty (no frames)")
+        return out
+
+
+def _check_select(select):
+    if select in ("all", "last") or isinstance(select, (int, set)) and not isinstance(select, bool):
+        return select
+    raise InputError(None, f"frame selector must be 'all', 'last', an integer or a set of timesteps, not {select!r}")
+
+
+class DumpReader(_FrameFile):
+    """Reader of LAMMPS/LIGGGHTS per-atom dump files (plain or gzip).
+
+    Parameters
+    ----------
+    path
+        The dump file.
+    radius
+        Radius to use when the dump has neither a ``radius`` nor a ``diameter`` column.
+    extra
+        Further per-atom columns to keep in :attr:`Frame.extra` (e.g. ``["c_contact"]``).
+
+    Examples
+    --------
+    >>> for frame in DumpReader("atoms.dump.gz"):          # doctest: +SKIP
+    ...     print(frame.timestep, frame.n, frame.box.volume)
+    """
+
+    data_item = "ATOMS"
+
+    def __init__(self, path, radius: float | None = None, extra: Sequence[str] = ()):
+        super().__init__(path)
+        self.radius = radius
+        self.extra = tuple(extra)
+
+    def __iter__(self) -> Iterator[Frame]:
+        return self.frames("all")
+
+    def frames(self, select="all") -> Iterator[Frame]:
+        """Iterate over frames: ``"all"``, ``"last"``, an index (negative from the end),
+        or a set of timesteps."""
+        select = _check_select(select)
+        for k, header, block in self._blocks(select):
+            yield self._to_frame(k, header, block)
+
+    def read(self, select="last") -> Frame:
+        """One frame (default: the last)."""
+        gen = self.frames(select)
+        try:
+            return next(gen)
+        except StopIteration:
+            raise InputError(self.path, f"no frame matches {select!r}") from None
+        finally:
+            gen.close()
+
+    def _to_frame(self, k: int, header: _Header, block: bytes) -> Frame:
+        path = self.path
+        where = f"frame {k}, timestep {header.timestep}, from line {header.line}"
+        cols = set(header.columns)
+        if "id" not in cols:
+            raise InputError(path, "missing required column 'id'", where)
+        pos_set = next((s for s in _POSITION_SETS if set(s) <= cols), None)
+        if pos_set is None:
+            raise InputError(path, "missing coordinate columns (need x y z, xu yu zu, xs ys zs or xsu ysu zsu)", where)
+        rad_col = "radius" if "radius" in cols else "diameter" if "diameter" in cols else None
+        if rad_col is None and self.radius is None:
+            raise InputError(path, "missing required column 'radius' (or 'diameter')", where)
+        use = ["id", *pos_set]
+        if rad_col:
+            use.append(rad_col)
+        opt = {"type": ["type"], "mass": ["mass"], "v": ["vx", "vy", "vz"],
+               "omega": ["omegax", "omegay", "omegaz"], "img": ["ix", "iy", "iz"]}
+        have = {k2: v for k2, v in opt.items() if set(v) <= cols}
+        for v in have.values():
+            use.extend(v)
+        missing_extra = [c for c in self.extra if c not in cols]
+        if missing_extra:
+            raise InputError(path, f"missing requested column '{missing_extra[0]}'", where)
+        use.extend(c for c in self.extra if c not in use)
+        if header.n == 0:
+            raise InputError(path, "frame has no atoms", where)
+        df = _parse_block(path, block, header, use, _INT_COLUMNS, where)
+        _check_finite(path, df, use, where)
+        box = header.box
+        xyz = df[list(pos_set)].to_numpy(dtype=np.float64)
+        if pos_set[0].startswith("xs"):
+            xyz = box.to_cartesian(xyz)
+        images = df[opt["img"]].to_numpy(dtype=np.int64) if "img" in have else None
+        if pos_set[0] in ("xu", "xsu"):
+            images = None  # already unwrapped
+        if rad_col == "radius":
+            radii = df["radius"].to_numpy(dtype=np.float64)
+        elif rad_col == "diameter":
+            radii = 0.5 * df["diameter"].to_numpy(dtype=np.float64)
+        else:
+            radii = np.full(header.n, float(self.radius))
+        frame = Frame(
+            timestep=header.timestep,
+            box=box,
+            ids=df["id"].to_numpy(dtype=np.int64),
+            positions=np.ascontiguousarray(xyz),
+            radii=radii,
+            masses=df["mass"].to_numpy(dtype=np.float64) if "mass" in have else None,
+            velocities=df[opt["v"]].to_numpy(dtype=np.float64) if "v" in have else None,
+            omegas=df[opt["omega"]].to_numpy(dtype=np.float64) if "omega" in have else None,
+            types=df["type"].to_numpy(dtype=np.int64) if "type" in have else None,
+            images=images,
+            source=path,
+            extra={c: df[c].to_numpy() for c in self.extra},
+        )
+        try:
+            return frame.validate()
+        except InputError as e:
+            raise InputError(path, e.message, where) from None
+
+
+@dataclass
+class LocalFrame:
+    """One frame of a local contact dump: one row per listed pair.
+
+    ``fn`` is the signed normal force (repulsive positive), ``ft`` the tangential force on
+    particle ``id1``; either is ``None`` when the dump lacks it.
+    """
+
+    timestep: int
+    box: Box
+    id1: np.ndarray
+    id2: np.ndarray
+    dist: np.ndarray | None
+    fn: np.ndarray | None
+    ft: np.ndarray | None
+    source: str | None = None
+    where: str | None = None
+
+    @property
+    def n(self) -> int:
+        """int: number of rows."""
+        return int(self.id1.shape[0])
+
+
+class LocalDumpReader(_FrameFile):
+    """Reader of LAMMPS ``dump local`` contact files.
+
+    Parameters
+    ----------
+    path
+        The local dump.
+    columns
+        Mapping of roles (:data:`CONTACT_ROLES`: ``id1 id2 dist fn ftx fty ftz ftmag``) to
+        column names of the dump's ``ITEM: ENTRIES`` line. Roles not given take the
+        default layout by position (``patom1 patom2`` then ``pair/local dist force p1 p2 p3
+        p4``) when the dump has those columns. ``id1``/``id2`` are required; forces are
+        optional.
+    """
+
+    data_item = "ENTRIES"
+
+    def __init__(self, path, columns: dict[str, str] | None = None):
+        super().__init__(path)
+        columns = dict(columns or {})
+        bad = [r for r in columns if r not in CONTACT_ROLES]
+        if bad:
+            raise InputError(None, f"unknown contact column role '{bad[0]}' (roles: {', '.join(CONTACT_ROLES)})")
+        self.columns = columns
+
+    def __iter__(self) -> Iterator[LocalFrame]:
+        return self.frames("all")
+
+    def frames(self, select="all") -> Iterator[LocalFrame]:
+        """Iterate over frames (same selectors as :meth:`DumpReader.frames`)."""
+        select = _check_select(select)
+        for k, header, block in self._blocks(select):
+            yield self._to_frame(k, header, block)
+
+    def read(self, select="last") -> LocalFrame:
+        gen = self.frames(select)
+        try:
+            return next(gen)
+        except StopIteration:
+            raise InputError(self.path, f"no frame matches {select!r}") from None
+        finally:
+            gen.close()
+
+    def role_map(self, header_columns: list[str], where=None) -> dict[str, str]:
+        """Resolve roles to column names for a header."""
+        m = {}
+        for pos, role in enumerate(DEFAULT_CONTACT_LAYOUT):
+            if pos < len(header_columns):
+                m[role] = header_columns[pos]
+        if len(header_columns) < 7:  # too short for forces by position: ids (and dist) only
+            for role in ("fn", "ftx", "fty", "ftz", "ftmag"):
+                m.pop(role, None)
+        m.update(self.columns)
+        for role, name in self.columns.items():
+            if name not in header_columns:
+                raise InputError(self.path, f"column '{name}' (for {role}) is not in the dump's columns "
+                                 f"({' '.join(header_columns)})", where)
+        if "id1" not in m or "id2" not in m:
+            raise InputError(self.path, "missing required contact columns id1, id2", where)
+        return m
+
+    def _to_frame(self, k: int, header: _Header, block: bytes) -> LocalFrame:
+        path = self.path
+        where = f"frame {k}, timestep {header.timestep}, from line {header.line}"
+        m = self.role_map(header.columns, where)
+        has_f = all(r in m for r in ("fn", "ftx", "fty", "ftz"))
+        use_roles = ["id1", "id2"] + (["dist"] if "dist" in m else []) + (["fn", "ftx", "fty", "ftz"] if has_f else [])
+        names = [m[r] for r in use_roles]
+        if len(set(names)) != len(names):
+            raise InputError(path, "two contact roles map to the same column", where)
+        if header.n == 0:
+            e = np.zeros(0, dtype=np.int64)
+            return LocalFrame(header.timestep, header.box, e, e.copy(),
+                              np.zeros(0) if "dist" in m else None,
+                              np.zeros(0) if has_f else None, np.zeros((0, 3)) if has_f else None, path, where)
+        # ids are written as floats by compute property/local in some versions: parse as
+        # float64 (exact below 2**53) and check integrality.
+        df = _parse_block(path, block, header, names, set(), where)
+        _check_finite(path, df, names, where)
+        ids = []
+        for r in ("id1", "id2"):
+            a = df[m[r]].to_numpy()
+            if not np.all(a == np.rint(a)) or np.any(a < 0) or np.any(a > 2**53):
+                raise InputError(path, f"contact column '{m[r]}' ({r}) holds non-integer ids", where)
+            ids.append(a.astype(np.int64))
+        dist = df[m["dist"]].to_numpy(dtype=np.float64) if "dist" in m else None
+        fn = ft = None
+        if has_f:
+            fn = df[m["fn"]].to_numpy(dtype=np.float64)
+            ft = df[[m["ftx"], m["fty"], m["ftz"]]].to_numpy(dtype=np.float64)
+        return LocalFrame(header.timestep, header.box, ids[0], ids[1], dist, fn, ft, path, where)
+
+
+def read_frame(path, select="last", **kw) -> Frame:
+    """Read one frame of an atom dump (default: the last)."""
+    return DumpReader(path, **kw).read(select)

@@ -1,0 +1,110 @@
+"""Analyses against second algorithms and analytic cases: rattlers, mobilization, stress."""
+
+import numpy as np
+import pytest
+from hypothesis import given, settings, strategies as st
+from numpy.testing import assert_allclose
+
+import jamanalysis as ja
+from jamanalysis.analysis import remove_rattlers, mobilization
+from jamanalysis.box import Box
+from jamanalysis.contacts import Contacts
+from jamanalysis.frame import Frame
+
+
+def _one_at_a_time(n, pairs, k):
+    """Second algorithm: remove one under-coordinated particle at a time (the k-core)."""
+    alive = set(range(n))
+    nbrs = {a: set() for a in range(n)}
+    for a, b in pairs:
+        nbrs[a].add(b)
+        nbrs[b].add(a)
+    changed = True
+    while changed:
+        changed = False
+        for a in sorted(alive):
+            if len(nbrs[a] & alive) < k:
+                alive.discard(a)
+                changed = True
+                break
+    out = np.ones(n, dtype=bool)
+    out[list(alive)] = False
+    return out
+
+
+@settings(max_examples=150, deadline=None)
+@given(n=st.integers(1, 40), data=st.data(), k=st.integers(0, 7))
+def test_rattlers_match_sequential_removal(n, data, k):
+    all_pairs = [(a, b) for a in range(n) for b in range(a + 1, n)]
+    pairs = data.draw(st.lists(st.sampled_from(all_pairs), unique=True, max_size=120)) if all_pairs else []
+    i = np.array([p[0] for p in pairs], dtype=np.int64)
+    j = np.array([p[1] for p in pairs], dtype=np.int64)
+    mask, _ = remove_rattlers(n, i, j, k)
+    assert np.array_equal(mask, _one_at_a_time(n, pairs, k))
+
+
+def test_rattler_cascade_on_a_chain():
+    # a ring where every particle has 2 contacts plus a dangling tail: with k=2 the tail
+    # unravels one particle per round; with k=3 everything goes (cascade)
+    ring = [(a, (a + 1) % 6) for a in range(6)]
+    tail = [(0, 6), (6, 7), (7, 8)]
+    pairs = np.array(ring + tail)
+    mask, rounds = remove_rattlers(9, pairs[:, 0], pairs[:, 1], 2)
+    assert mask.tolist() == [False] * 6 + [True] * 3
+    assert rounds == 3
+    mask, _ = remove_rattlers(9, pairs[:, 0], pairs[:, 1], 3)
+    assert mask.all()
+
+
+def _two_sphere_frame(overlap=0.01, v=None):
+    box = Box.from_lammps([0, 0, 0], [10, 10, 10])
+    pos = np.array([[5.0, 5.0, 5.0], [5.0 + 1.0 - overlap, 5.0, 5.0]])
+    return Frame(0, box, np.array([1, 2]), pos, np.array([0.5, 0.5]), masses=np.array([1.0, 1.0]),
+                 velocities=v)
+
+
+def test_pressure_of_two_overlapping_spheres():
+    # Hookean normal force k_n δ along the x axis: only P_xx = -(x1-x2) F / V, positive
+    f = _two_sphere_frame(0.01)
+    r = 1.0 - 0.01
+    c = Contacts(np.array([0]), np.array([1]), np.array([[-r, 0.0, 0.0]]),
+                 fn=np.array([0.01]), ft=np.array([[0.0, 0.002, 0.0]]))
+    rec = ja.analyze(f, c, mu=0.5, min_contacts=1)
+    V = 1000.0
+    assert_allclose(rec["pressure_tensor"]["xx"], r * 0.01 / V, rtol=1e-14)
+    # force on 1 from 2 is (-0.01, 0.002, 0): P_xy = r_x F_y / V = (-r)(0.002)/V
+    assert_allclose(rec["pressure_tensor"]["xy"], -r * 0.002 / V, rtol=1e-14)
+    assert rec["pressure_tensor"]["yy"] == 0.0
+    assert_allclose(rec["pressure"], r * 0.01 / V / 3, rtol=1e-14)
+    assert_allclose(rec["f_slide"], 0.0)
+    # mobilization: |F_t| / (mu F_n) = 0.002 / 0.005 = 0.4 -> bin [0.4, 0.45)
+    p = np.array(rec["mobilization"]["p"])
+    assert p.sum() == pytest.approx(1.0) and p[8] == 1.0
+
+
+def test_kinetic_pressure_tensor():
+    v = np.array([[1.0, 2.0, 0.0], [0.0, -1.0, 3.0]])
+    f = _two_sphere_frame(v=v)
+    rec = ja.analyze(f, mu=0.1, min_contacts=0)
+    k = rec["kinetic_pressure_tensor"]
+    assert_allclose([k["xx"], k["yy"], k["zz"], k["xy"], k["xz"], k["yz"]],
+                    np.array([1.0, 5.0, 9.0, 2.0, 0.0, -3.0]) / 1000.0, rtol=1e-14)
+    assert rec["pressure"] is None  # no contact forces: no total pressure
+
+
+def test_mobilization_histogram_and_slide_fraction():
+    fn = np.array([1.0, 1.0, 2.0, 1.0, -1.0])
+    ft = np.array([0.1, 0.0995, 0.05, 0.0, 0.1000000001])  # mu = 0.1: xi = 1, .995, .25, 0, ~1
+    m = mobilization(fn, ft, 0.1, bins=4, slide_tol=0.01)
+    assert m["f_slide"] == pytest.approx(3 / 5)
+    assert m["p"] == pytest.approx([0.2, 0.2, 0.0, 0.6])
+    assert sum(m["p"]) == pytest.approx(1.0)
+
+
+def test_all_rattlers_is_reported_not_zero_phi():
+    f = _two_sphere_frame()
+    with pytest.warns(ja.RattlerCascadeWarning):
+        rec = ja.analyze(f, mu=0.0)
+    assert rec["rattler_cascade"] is True
+    assert rec["phi"] is None and rec["Z"] is None
+    assert rec["phi_all"] > 0
