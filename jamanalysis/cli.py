@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import io
+import os
 import sys
 import warnings
 from pathlib import Path
@@ -86,6 +87,18 @@ def format_table(records: list[dict]) -> str:
     return out.getvalue()
 
 
+def _check_output(path, protect) -> None:
+    """Fail early (before any work) on an output path that cannot or must not be written."""
+    p = Path(path)
+    for q in protect:
+        if q is not None and p.exists() and Path(q).exists() and os.path.samefile(p, q):
+            raise InputError(p, "refusing to overwrite an input file with results")
+    if p.is_dir():
+        raise InputError(p, "is a directory; give a file name for the output")
+    if not (p.parent if str(p.parent) else Path(".")).is_dir():
+        raise InputError(p, f"output directory {str(p.parent)!r} does not exist")
+
+
 def cmd_analyze(args) -> int:
     from .analysis import Packing
     from .pipeline import iter_frames, parse_frame_selector
@@ -96,6 +109,9 @@ def cmd_analyze(args) -> int:
     if not 0 <= args.slide_tol < 1:
         raise InputError("--slide-tol", "must be in [0, 1)")
     protect = [args.atoms, args.contacts]
+    for out in (args.json, args.per_particle):
+        if out and out != "-":
+            _check_output(out, protect)
     records = []
     per_particle = []
     notes_seen = set()
@@ -108,14 +124,7 @@ def cmd_analyze(args) -> int:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")  # reported through the record's notes below
             p = Packing(mu=args.mu, min_contacts=args.min_contacts, slide_tol=args.slide_tol).compute(frame, contacts)
-        rec = p.record
-        for note in rec["notes"]:
-            if note.startswith("rattler cascade"):
-                print(f"{PROG}: warning: timestep {rec['timestep']}: {note}", file=sys.stderr)
-            elif note not in notes_seen:
-                notes_seen.add(note)
-                print(f"{PROG}: note: {note}", file=sys.stderr)
-        records.append(rec)
+        records.append(p.record)
         if args.per_particle:
             per_particle.append((frame, p.z, p.rattler))
     if interactive and select == "all":
@@ -129,6 +138,14 @@ def cmd_analyze(args) -> int:
             for pid, zi, ri in zip(frame.ids.tolist(), z.tolist(), rat.tolist()):
                 buf.write(f"{prefix}{pid},{zi},{int(ri)}\n")
         atomic_write_text(args.per_particle, buf.getvalue(), protect)
+    # notes and warnings once the work has succeeded (an error is then the only line)
+    for rec in records:
+        for note in rec["notes"]:
+            if note.startswith("rattler cascade"):
+                print(f"{PROG}: warning: timestep {rec['timestep']}: {note}", file=sys.stderr)
+            elif note not in notes_seen:
+                notes_seen.add(note)
+                print(f"{PROG}: note: {note}", file=sys.stderr)
     payload = records if select == "all" else records[0]
     if args.json == "-":
         sys.stdout.write(dumps_json(payload))

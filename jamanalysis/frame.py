@@ -74,9 +74,12 @@ class Frame:
             raise InputError(src, f"cell volume is {self.box.volume:g}; it must be positive", where)
         if self.n == 0:
             raise InputError(src, "frame has no particles", where)
-        if np.unique(self.ids).shape[0] != self.n:
-            u, c = np.unique(self.ids, return_counts=True)
-            raise InputError(src, f"duplicated particle id {int(u[c > 1][0])}", where)
+        order = np.argsort(self.ids, kind="stable")
+        sid = self.ids[order]
+        dup = np.flatnonzero(sid[1:] == sid[:-1])
+        if dup.size:
+            raise InputError(src, f"duplicated particle id {int(sid[dup[0]])}", where)
+        self._order = order
         for name in ("positions", "radii", "masses", "velocities", "omegas"):
             a = getattr(self, name)
             if a is not None and not np.all(np.isfinite(a)):
@@ -92,7 +95,9 @@ class Frame:
 
     def index_of(self, ids: np.ndarray, source=None, where=None) -> np.ndarray:
         """Row indices of the given particle ids; :class:`InputError` for an unknown id."""
-        order = np.argsort(self.ids, kind="stable")
+        order = getattr(self, "_order", None)
+        if order is None or order.shape[0] != self.n:
+            order = np.argsort(self.ids, kind="stable")
         sorted_ids = self.ids[order]
         pos = np.searchsorted(sorted_ids, ids)
         pos = np.minimum(pos, sorted_ids.shape[0] - 1)

@@ -9,6 +9,7 @@ from typing import Iterator
 from .contacts import Contacts, contacts_from_local, contacts_from_positions
 from .errors import InputError
 from .frame import Frame
+from .io._lines import LineSource
 from .io.dump import DumpReader, LocalDumpReader
 
 __all__ = ["iter_frames", "parse_frame_selector"]
@@ -56,7 +57,8 @@ def iter_frames(atoms: str | os.PathLike, contacts: str | os.PathLike | None = N
         yield f, contacts_from_local(f, lf)
         return
     warn = warn or (lambda m: print(f"jamanalyze: warning: {m}", file=sys.stderr))
-    blocks = local._blocks("all")
+    src = LineSource(cpath)
+    blocks = local._headers(src)
     pending = None
     matched = 0
     skipped = []
@@ -68,13 +70,14 @@ def iter_frames(atoms: str | os.PathLike, contacts: str | os.PathLike | None = N
                 break
             pending = None
         if pending is not None and pending[1].timestep == f.timestep:
-            lf = local._to_frame(*pending)
+            lf = local._to_frame(pending[0], pending[1], src)
             pending = None
             matched += 1
             yield f, contacts_from_local(f, lf)
         else:
             skipped.append(f.timestep)
     blocks.close()
+    src.close()
     if not matched:
         raise InputError(cpath, "atom and contact dumps share no timestep")
     if skipped:

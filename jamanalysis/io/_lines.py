@@ -1,8 +1,8 @@
 """Buffered line access to plain or gzip text files, frame by frame.
 
-Frames are read as raw byte blocks of whole lines (found by counting newlines in large
-chunks), which are then parsed in one call to pandas' C parser. This keeps memory to one
-frame and the per-line Python work to none.
+A frame's data lines are handed to pandas' C parser as a stream (:class:`BlockStream`)
+that ends after exactly the frame's lines, found by counting newlines in large chunks.
+Nothing holds more than a chunk of text at a time and no Python code runs per line.
 """
 
 from __future__ import annotations
@@ -46,6 +46,7 @@ class LineSource:
         self._f = open_binary(path)
         self._buf = b""
         self._pos = 0
+        self._base = 0  # file offset of self._buf[0]
         self._eof = False
         self.lineno = 0  # number of lines consumed so far
 
@@ -57,6 +58,19 @@ class LineSource:
 
     def __exit__(self, *exc):
         self.close()
+
+    def tell(self) -> int:
+        """Offset (in the uncompressed text) of the next unread byte."""
+        return self._base + self._pos
+
+    def seek(self, offset: int, lineno: int) -> None:
+        """Go back to an offset previously returned by :meth:`tell`."""
+        try:
+            self._f.seek(offset)
+        except (OSError, EOFError, zlib.error) as e:
+            raise InputError(self.path, f"truncated or corrupt compressed data ({e})") from None
+        self._buf, self._pos, self._base, self._eof = b"", 0, offset, False
+        self.lineno = lineno
 
     def _fill(self) -> bool:
         """Read another chunk; False at end of file."""
@@ -70,6 +84,7 @@ class LineSource:
         if not data:
             self._eof = True
             return False
+        self._base += self._pos
         self._buf = self._buf[self._pos:] + data
         self._pos = 0
         return True
@@ -91,35 +106,84 @@ class LineSource:
                     return line
                 return None
 
-    def block(self, n: int, keep: bool = True) -> tuple[bytes, int]:
-        """The next ``n`` lines as one bytes object (or b"" if ``keep`` is False).
+    def _take(self, need: int, limit: int | None = None) -> tuple[int, int, int]:
+        """Advance over up to ``need`` lines within the current buffer (at most ``limit``
+        bytes). Returns (start, end, lines) of the consumed span; fills the buffer first
+        if it is exhausted. lines == -1 signals end of file."""
+        if self._pos >= len(self._buf) and not self._fill():
+            return self._pos, self._pos, -1
+        buf, pos = self._buf, self._pos
+        end = len(buf) if limit is None else min(len(buf), pos + limit)
+        count = buf.count(b"\n", pos, end)
+        if count >= need:
+            view = np.frombuffer(buf, dtype=np.uint8, count=end - pos, offset=pos)
+            end = pos + int(np.flatnonzero(view == 10)[need - 1]) + 1
+            count = need
+        self._pos = end
+        return pos, end, count
 
-        Returns the block and the number of lines actually found (< n at end of file).
-        """
-        parts = []
+    def skip(self, n: int) -> int:
+        """Skip ``n`` lines; returns how many were there (< n at end of file)."""
         need = n
-        tail_open = False  # the bytes consumed so far end inside a line
+        open_tail = False
         while need > 0:
-            if self._pos >= len(self._buf) and not self._fill():
+            start, end, count = self._take(need)
+            if count < 0:
+                if open_tail:
+                    need -= 1  # last line without a trailing newline
                 break
-            buf, pos = self._buf, self._pos
-            count = buf.count(b"\n", pos)
-            if count >= need:
-                view = np.frombuffer(buf, dtype=np.uint8, offset=pos)
-                end = pos + int(np.flatnonzero(view == 10)[need - 1]) + 1
-                if keep:
-                    parts.append(buf[pos:end])
-                self._pos = end
-                need = 0
-                tail_open = False
-                break
-            if keep:
-                parts.append(buf[pos:])
             need -= count
-            tail_open = not buf.endswith(b"\n")
-            self._pos = len(buf)
-        if need > 0 and tail_open:
-            need -= 1  # the file's last line has no trailing newline
+            open_tail = end > start and self._buf[end - 1] != 10
         got = n - need
         self.lineno += got
-        return (b"".join(parts) if keep else b""), got
+        return got
+
+    def stream(self, n: int) -> "BlockStream":
+        """A file-like object that yields exactly the next ``n`` lines."""
+        return BlockStream(self, n)
+
+
+class BlockStream:
+    """Read-only file-like view of the next ``n`` lines of a :class:`LineSource`.
+
+    After it has been read to its end, :attr:`lines` tells how many lines there were
+    (fewer than ``n`` if the file ended early).
+    """
+
+    def __init__(self, src: LineSource, n: int):
+        self._src = src
+        self._remaining = n
+        self._open_tail = False
+        self.lines = 0
+
+    def readable(self) -> bool:
+        return True
+
+    def read(self, size: int = -1) -> bytes:
+        if self._remaining <= 0:
+            return b""
+        src = self._src
+        limit = None if size is None or size < 0 else max(size, 1 << 16)
+        while True:
+            start, end, count = src._take(self._remaining, limit)
+            if count < 0:
+                if self._open_tail:
+                    self._open_tail = False
+                    self._count(1)
+                return b""
+            if end > start:
+                break
+        self._count(count)
+        self._open_tail = src._buf[end - 1] != 10
+        return src._buf[start:end]
+
+    def _count(self, k: int) -> None:
+        self._remaining -= k
+        self.lines += k
+        self._src.lineno += k
+
+    def drain(self) -> int:
+        """Read to the end; returns the number of lines."""
+        while self.read(CHUNK):
+            pass
+        return self.lines

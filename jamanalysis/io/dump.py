@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import io
 import os
+import re
 import warnings
 from collections import deque
 from dataclasses import dataclass
@@ -48,6 +49,9 @@ class _Header:
     columns: list[str]
     line: int  # line number of the first data line
     time: float | None = None
+    offset: int = 0  # text offset of the frame's first header line
+    start_lineno: int = 0  # lines before the frame
+    consumed: bool = False
 
 
 def _bad(path, msg, line):
@@ -173,22 +177,41 @@ def _read_bounds(src: LineSource, words: list[str]) -> Box:
     return Box.from_lammps_bounding(b, boundary=tuple(flags))
 
 
-def _parse_block(path, block: bytes, header: _Header, usecols: Sequence[str], int_cols: set[str], where: str) -> pd.DataFrame:
+def _parse_block(src: LineSource, header: _Header, usecols: Sequence[str], int_cols: set[str], where: str) -> pd.DataFrame:
+    """Parse the frame's data lines, streamed from ``src``, with pandas' C parser."""
+    path = src.path
     dtype = {c: (np.int64 if c in int_cols else np.float64) for c in usecols}
+    stream = src.stream(header.n)
+    header.consumed = True
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("error")
-            df = pd.read_csv(io.BytesIO(block), sep=r"\s+", header=None, names=header.columns,
-                             usecols=list(usecols), dtype=dtype, index_col=False, engine="c")
+            # All columns are parsed (no usecols): only then does the C parser reject a line
+            # with more fields than the header names.
+            df = pd.read_csv(stream, sep=r"\s+", header=None, names=header.columns,
+                             dtype=dtype, index_col=False, engine="c")
+    except pd.errors.EmptyDataError:
+        df = None
     except pd.errors.ParserWarning:
         raise InputError(path, f"data lines have more fields than the {len(header.columns)} named columns", where) from None
-    except (ValueError, OverflowError, pd.errors.ParserError) as e:
+    except pd.errors.ParserError as e:
+        m = re.search(r"Expected (\d+) fields in line (\d+), saw (\d+)", str(e))
+        if m:
+            line = header.line + int(m.group(2)) - 1
+            raise InputError(path, f"line has {m.group(3)} fields but the header names {m.group(1)} columns, "
+                             f"i.e. more fields than named columns", f"line {line}") from None
+        raise InputError(path, f"malformed data ({str(e).strip()[:80]})", where) from None
+    except (ValueError, OverflowError, TypeError, Warning) as e:
         msg = str(e).strip().splitlines()[-1] if str(e).strip() else type(e).__name__
-        if "int64" in msg or "integer" in msg.lower() or "safely" in msg:
+        if "int64" in msg or "integer" in msg.lower() or "safely" in msg or "cast" in msg:
             msg = "an integer column (id, type or image flag) holds a non-integer value"
         raise InputError(path, f"malformed data ({msg[:80]})", where) from None
-    if len(df) != header.n:
-        raise InputError(path, f"expected {header.n} data lines, found {len(df)}", where)
+    got = stream.drain()
+    if got != header.n:
+        raise InputError(path, f"file ends inside a frame: expected {header.n} data lines, found {got}", where)
+    if df is None or len(df) != header.n:
+        found = 0 if df is None else len(df)
+        raise InputError(path, f"expected {header.n} data lines, found {found} (blank lines?)", where)
     return df
 
 
@@ -209,64 +232,53 @@ class _FrameFile:
     def __init__(self, path: str | os.PathLike):
         self.path = os.fspath(path)
 
-    def _blocks(self, select, keep_all: bool = True) -> Iterator[tuple[int, _Header, bytes]]:
-        """Yield (frame index, header, raw block) of the selected frames."""
-        with LineSource(self.path) as src:
-            hist: deque = deque(maxlen=1)
-            want_last = select == "last"
-            neg = isinstance(select, int) and select < 0
-            if neg:
-                hist = deque(maxlen=-select)
-            k = -1
-            found_any = False
-            while True:
-                header = _read_header(src, self.data_item)
-                if header is None:
-                    break
-                found_any = True
-                k += 1
-                take = select == "all" or want_last or neg or (isinstance(select, int) and select == k)
-                if isinstance(select, set):
-                    take = header.timestep in select
-                block, got = src.block(header.n, keep=take)
+    def _headers(self, src: LineSource) -> Iterator[tuple[int, _Header]]:
+        """Yield (index, header) with ``src`` at the frame's data; data the consumer did not
+        parse is skipped when the iteration resumes."""
+        k = -1
+        while True:
+            offset, lineno = src.tell(), src.lineno
+            header = _read_header(src, self.data_item)
+            if header is None:
+                break
+            k += 1
+            header.offset, header.start_lineno = offset, lineno
+            yield k, header
+            if not header.consumed:
+                got = src.skip(header.n)
                 if got != header.n:
-                    raise InputError(self.path, f"file ends inside a frame: expected {header.n} data lines, found {got}",
-                                     f"frame {k}, timestep {header.timestep}")
-                if not take:
-                    continue
-                if want_last or neg:
-                    hist.append((k, header, block))
-                else:
-                    yield k, header, block
+                    raise InputError(self.path, f"file ends inside a frame: expected {header.n} data lines, "
+                                     f"found {got}", f"frame {k}, timestep {header.timestep}")
+        if k < 0:
+            raise InputError(self.path, "file is empty (no frames)")
+
+    def _select(self, select) -> Iterator[tuple[int, _Header, LineSource]]:
+        """Yield (index, header, source) of the selected frames, ``source`` positioned at
+        the frame's data lines (parse them before advancing)."""
+        with LineSource(self.path) as src:
+            if select == "last" or (isinstance(select, int) and select < 0):
+                # first pass: find the frames (headers only), then go back to the one wanted
+                marks = [(k, h.offset, h.start_lineno) for k, h in self._headers(src)]
+                want = -1 if select == "last" else select
+                if -want > len(marks):
+                    raise InputError(self.path, f"frame {select} requested but the file has {len(marks)} frames")
+                k, offset, lineno = marks[want]
+                src.seek(offset, lineno)
+                header = _read_header(src, self.data_item)
+                yield k, header, src
+                return
+            for k, header in self._headers(src):
+                if select == "all" or (isinstance(select, set) and header.timestep in select) or select == k:
+                    yield k, header, src
                     if isinstance(select, int):
                         return
-            if not found_any:
-                raise InputError(self.path, "file is empty (no frames)")
-            if want_last and hist:
-                yield hist[-1]
-            elif neg:
-                if len(hist) < -select:
-                    raise InputError(self.path, f"frame {select} requested but the file has {k + 1} frames")
-                yield hist[0]
-            elif isinstance(select, int) and select > k:
+            if isinstance(select, int):
                 raise InputError(self.path, f"frame {select} requested but the file has {k + 1} frames")
 
     def timesteps(self) -> list[int]:
         """Timesteps of all frames (a fast scan that parses headers only)."""
-        out = []
         with LineSource(self.path) as src:
-            while True:
-                h = _read_header(src, self.data_item)
-                if h is None:
-                    break
-                _, got = src.block(h.n, keep=False)
-                if got != h.n:
-                    raise InputError(self.path, f"file ends inside a frame: expected {h.n} data lines, found {got}",
-                                     f"timestep {h.timestep}")
-                out.append(h.timestep)
-        if not out:
-            raise InputError(self.path, "file is empty (no frames)")
-        return out
+            return [h.timestep for _, h in self._headers(src)]
 
 
 def _check_select(select):
@@ -307,8 +319,8 @@ class DumpReader(_FrameFile):
         """Iterate over frames: ``"all"``, ``"last"``, an index (negative from the end),
         or a set of timesteps."""
         select = _check_select(select)
-        for k, header, block in self._blocks(select):
-            yield self._to_frame(k, header, block)
+        for k, header, src in self._select(select):
+            yield self._to_frame(k, header, src)
 
     def read(self, select="last") -> Frame:
         """One frame (default: the last)."""
@@ -320,7 +332,7 @@ class DumpReader(_FrameFile):
         finally:
             gen.close()
 
-    def _to_frame(self, k: int, header: _Header, block: bytes) -> Frame:
+    def _to_frame(self, k: int, header: _Header, src: LineSource) -> Frame:
         path = self.path
         where = f"frame {k}, timestep {header.timestep}, from line {header.line}"
         cols = set(header.columns)
@@ -346,7 +358,7 @@ class DumpReader(_FrameFile):
         use.extend(c for c in self.extra if c not in use)
         if header.n == 0:
             raise InputError(path, "frame has no atoms", where)
-        df = _parse_block(path, block, header, use, _INT_COLUMNS, where)
+        df = _parse_block(src, header, use, _INT_COLUMNS, where)
         _check_finite(path, df, use, where)
         box = header.box
         xyz = df[list(pos_set)].to_numpy(dtype=np.float64)
@@ -436,8 +448,8 @@ class LocalDumpReader(_FrameFile):
     def frames(self, select="all") -> Iterator[LocalFrame]:
         """Iterate over frames (same selectors as :meth:`DumpReader.frames`)."""
         select = _check_select(select)
-        for k, header, block in self._blocks(select):
-            yield self._to_frame(k, header, block)
+        for k, header, src in self._select(select):
+            yield self._to_frame(k, header, src)
 
     def read(self, select="last") -> LocalFrame:
         gen = self.frames(select)
@@ -466,7 +478,7 @@ class LocalDumpReader(_FrameFile):
             raise InputError(self.path, "missing required contact columns id1, id2", where)
         return m
 
-    def _to_frame(self, k: int, header: _Header, block: bytes) -> LocalFrame:
+    def _to_frame(self, k: int, header: _Header, src: LineSource) -> LocalFrame:
         path = self.path
         where = f"frame {k}, timestep {header.timestep}, from line {header.line}"
         m = self.role_map(header.columns, where)
@@ -482,7 +494,7 @@ class LocalDumpReader(_FrameFile):
                               np.zeros(0) if has_f else None, np.zeros((0, 3)) if has_f else None, path, where)
         # ids are written as floats by compute property/local in some versions: parse as
         # float64 (exact below 2**53) and check integrality.
-        df = _parse_block(path, block, header, names, set(), where)
+        df = _parse_block(src, header, names, set(), where)
         _check_finite(path, df, names, where)
         ids = []
         for r in ("id1", "id2"):
