@@ -161,6 +161,20 @@ def cmd_demo(args) -> int:
     return run_demo(Path(args.out))
 
 
+def _register_optional(sub) -> None:
+    """Commands that live in their own modules: each module has ``register(subparsers)``."""
+    import importlib
+
+    for name in ("jamanalysis.cli_run", "jamanalysis.cli_fit", "jamanalysis.cli_report"):
+        try:
+            mod = importlib.import_module(name)
+        except ModuleNotFoundError as e:
+            if e.name != name:
+                raise
+            continue
+        mod.register(sub)
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = _Parser(prog=PROG, description="Analysis of frictional granular packings from LAMMPS-format dumps.")
     p.add_argument("--version", action="version", version=f"%(prog)s {__version__}")
@@ -183,6 +197,9 @@ def build_parser() -> argparse.ArgumentParser:
     a.add_argument("--json", metavar="OUT", help="write JSON to OUT ('-' for stdout)")
     a.add_argument("--per-particle", metavar="OUT.csv", help="write id,z,rattler per particle")
     a.set_defaults(func=cmd_analyze)
+
+    # further commands register themselves here (one line each)
+    _register_optional(sub)
 
     d = sub.add_parser("demo", help="analyse the shipped example packing and write a report")
     d.add_argument("--out", default="demo-report", help="output directory (default demo-report)")
