@@ -62,16 +62,18 @@ def remove_rattlers(n: int, i: np.ndarray, j: np.ndarray, min_contacts: int) -> 
     """
     rattler = np.zeros(n, dtype=bool)
     ii, jj = np.asarray(i), np.asarray(j)
+    z = np.bincount(ii, minlength=n) + np.bincount(jj, minlength=n)
     rounds = 0
     while True:
-        z = np.bincount(ii, minlength=n) + np.bincount(jj, minlength=n)
         new = (z < min_contacts) & ~rattler
         if not new.any():
             return rattler, rounds
         rattler |= new
         rounds += 1
-        live = ~(rattler[ii] | rattler[jj])
-        ii, jj = ii[live], jj[live]
+        gone = new[ii] | new[jj]
+        # the contacts of this round's rattlers no longer count for anyone
+        z -= np.bincount(ii[gone], minlength=n) + np.bincount(jj[gone], minlength=n)
+        ii, jj = ii[~gone], jj[~gone]
 
 
 def packing_fraction(radii: np.ndarray, volume: float, mask: np.ndarray | None = None) -> float:

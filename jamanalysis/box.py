@@ -42,6 +42,13 @@ class Box:
         object.__setattr__(self, "h", h)
         object.__setattr__(self, "origin", o)
         object.__setattr__(self, "boundary", tuple(self.boundary))
+        with np.errstate(all="ignore"):
+            try:
+                hinv = np.linalg.inv(h)
+            except np.linalg.LinAlgError:
+                hinv = np.full((3, 3), np.nan)
+        hinv.setflags(write=False)
+        object.__setattr__(self, "_hinv", hinv)
 
     # --- construction -----------------------------------------------------------------
     @classmethod
@@ -86,7 +93,8 @@ class Box:
     @property
     def volume(self) -> float:
         """float: cell volume det(h)."""
-        return float(np.linalg.det(self.h))
+        with np.errstate(all="ignore"):
+            return float(np.linalg.det(self.h))
 
     @property
     def cell(self) -> np.ndarray:
@@ -119,8 +127,7 @@ class Box:
     @property
     def perpendicular_widths(self) -> np.ndarray:
         """(3,) float: distance between opposite faces, per cell direction."""
-        inv = np.linalg.inv(self.h)
-        return 1.0 / np.linalg.norm(inv, axis=1)
+        return 1.0 / np.linalg.norm(self._hinv, axis=1)
 
     @property
     def dimensions(self) -> np.ndarray:
@@ -130,7 +137,7 @@ class Box:
     # --- coordinate transforms ----------------------------------------------------------
     def to_fractional(self, x: np.ndarray) -> np.ndarray:
         """Fractional coordinates s = h⁻¹ (x − origin)."""
-        return np.linalg.solve(self.h, (np.asarray(x, dtype=np.float64) - self.origin).T).T
+        return (np.asarray(x, dtype=np.float64) - self.origin) @ self._hinv.T
 
     def to_cartesian(self, s: np.ndarray) -> np.ndarray:
         """Cartesian coordinates x = origin + h s."""
@@ -138,7 +145,7 @@ class Box:
 
     def lattice_shift(self, dr: np.ndarray) -> np.ndarray:
         """Integer image counts n such that dr − h n is the minimum image (periodic dims)."""
-        s = np.linalg.solve(self.h, np.asarray(dr, dtype=np.float64).T).T
+        s = np.asarray(dr, dtype=np.float64) @ self._hinv.T
         n = np.rint(s)
         n[:, ~self.periodic] = 0.0
         return n
@@ -150,11 +157,12 @@ class Box:
         transforming back from fractional coordinates) so that small separations keep
         their full float64 precision.
         """
-        dr = np.asarray(dr, dtype=np.float64)
+        dr = np.array(dr, dtype=np.float64)
         n = self.lattice_shift(dr)
-        if not n.any():
-            return dr.copy()
-        return dr - n @ self.h.T
+        rows = np.flatnonzero(n.any(axis=1))  # only pairs that cross a face need a shift
+        if rows.size:
+            dr[rows] -= n[rows] @ self.h.T
+        return dr
 
     def wrap(self, x: np.ndarray) -> np.ndarray:
         """Positions wrapped into the cell along periodic dimensions."""

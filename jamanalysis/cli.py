@@ -9,6 +9,8 @@ import sys
 import warnings
 from pathlib import Path
 
+import numpy as np
+
 from . import __version__
 from ._util import atomic_write_text, dumps_json
 from .errors import BackendError, InputError
@@ -100,6 +102,12 @@ def _check_output(path, protect) -> None:
 
 
 def cmd_analyze(args) -> int:
+    # Overflow in absurd (but finite) input must not surface as numpy warnings.
+    with np.errstate(all="ignore"):
+        return _analyze_command(args)
+
+
+def _analyze_command(args) -> int:
     from .analysis import Packing
     from .pipeline import iter_frames, parse_frame_selector
 

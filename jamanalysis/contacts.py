@@ -10,7 +10,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.spatial import cKDTree
 
 from .errors import InputError
 from .frame import Frame
@@ -148,7 +147,9 @@ def contacts_from_positions(frame: Frame) -> Contacts:
     margin = np.where(per, cutoff / widths, 0.0)
     src, shift = ghost_images(s, per, margin)
     pts = wrapped[src] + shift @ box.h.T
-    tree = cKDTree(pts)
+    from scipy.spatial import cKDTree  # imported here: the contact-dump path does not need it
+
+    tree = cKDTree(pts, balanced_tree=False, compact_nodes=False)
     pairs = tree.query_pairs(cutoff, output_type="ndarray")
     if pairs.shape[0] == 0:
         e = np.zeros(0, dtype=np.int64)
@@ -194,14 +195,16 @@ def contacts_from_local(frame: Frame, local: LocalFrame, *, check_distance: bool
             raise InputError(src, f"contact distance {local.dist[k]:.6g} of ids {int(local.id1[k])}-{int(local.id2[k])} "
                              f"disagrees with the atom positions ({d[k]:.6g}): frames do not match", where)
     touch = d2 < rs * rs  # the same test as the position path (and LAMMPS)
-    # drop repeated rows of the same unordered pair
-    lo = np.minimum(i, j)
-    hi = np.maximum(i, j)
-    key = lo * np.int64(frame.n) + hi
-    first = np.zeros(key.shape[0], dtype=bool)
-    _, idx = np.unique(key, return_index=True)
-    first[idx] = True
-    keep = touch & first
+    # drop repeated rows of the same unordered pair (a sort finds whether there are any)
+    key = np.minimum(i, j) * np.int64(frame.n) + np.maximum(i, j)
+    sk = np.sort(key[touch])
+    if sk.size and np.any(sk[1:] == sk[:-1]):
+        first = np.zeros(key.shape[0], dtype=bool)
+        _, idx = np.unique(np.where(touch, key, -1), return_index=True)
+        first[idx] = True
+        keep = touch & first
+    else:
+        keep = touch
     fn = None if local.fn is None else local.fn[keep]
     ft = None if local.ft is None else local.ft[keep]
     return Contacts(i[keep].astype(np.int64), j[keep].astype(np.int64), rij[keep], fn, ft)

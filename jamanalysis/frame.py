@@ -95,6 +95,19 @@ class Frame:
 
     def index_of(self, ids: np.ndarray, source=None, where=None) -> np.ndarray:
         """Row indices of the given particle ids; :class:`InputError` for an unknown id."""
+        ids = np.asarray(ids, dtype=np.int64)
+        lo, hi = int(self.ids.min()), int(self.ids.max())
+        if ids.size and hi - lo < 4 * self.n + 1024:
+            # dense ids (the usual 1..N): a lookup table
+            table = np.full(hi - lo + 1, -1, dtype=np.int64)
+            table[self.ids - lo] = np.arange(self.n)
+            inside = (ids >= lo) & (ids <= hi)
+            out = np.full(ids.shape[0], -1, dtype=np.int64)
+            out[inside] = table[ids[inside] - lo]
+            bad = out < 0
+            if bad.any():
+                raise InputError(source, f"contact names unknown particle id {int(ids[bad][0])}", where)
+            return out
         order = getattr(self, "_order", None)
         if order is None or order.shape[0] != self.n:
             order = np.argsort(self.ids, kind="stable")

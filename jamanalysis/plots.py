@@ -1,0 +1,405 @@
+"""Publication figures (after the paper's Figs. 2, 3, 4, 5 and 8), with matplotlib's Agg
+canvas and one consistent style.
+
+Every function takes data (numpy arrays, dicts), never files, draws into ``ax`` (or a
+sequence of axes for multi-panel figures) when given, else into a new figure, and returns
+the :class:`~matplotlib.figure.Figure`. Figures are built without :mod:`matplotlib.pyplot`
+(no global state, nothing to close), so they are safe in threads and long report runs.
+:func:`save` writes ``STEM.png`` and ``STEM.svg`` atomically.
+
+Non-positive values on a logarithmic axis are dropped before plotting (KE is exactly zero
+at t = 0 for particles started at rest).
+"""
+
+from __future__ import annotations
+
+import os
+import tempfile
+from contextlib import contextmanager
+from pathlib import Path
+from typing import Mapping, Sequence
+
+import numpy as np
+from cycler import cycler
+
+__all__ = [
+    "STYLE", "COLORS", "style", "new_figure", "save",
+    "thermo_vs_time", "stress_vs_time", "vs_pressure", "phi_vs_pressure", "z_vs_pressure",
+    "phi_vs_cycles", "mobilization_distribution", "phi_vs_fslide",
+]
+
+#: Okabe–Ito colour-blind-safe palette (black last: used for reference lines).
+COLORS = ("#0072B2", "#D55E00", "#009E73", "#CC79A7", "#E69F00", "#56B4E9", "#F0E442", "#000000")
+MARKERS = ("o", "s", "^", "D", "v", "P", "X", "*")
+
+#: rcParams of every figure of this module.
+STYLE = {
+    "font.size": 8.5,
+    "axes.labelsize": 9,
+    "axes.titlesize": 9,
+    "legend.fontsize": 7.5,
+    "legend.frameon": False,
+    "xtick.labelsize": 8,
+    "ytick.labelsize": 8,
+    "xtick.direction": "in",
+    "ytick.direction": "in",
+    "xtick.top": True,
+    "ytick.right": True,
+    "xtick.minor.visible": True,
+    "ytick.minor.visible": True,
+    "axes.linewidth": 0.8,
+    "lines.linewidth": 1.3,
+    "lines.markersize": 4.5,
+    "errorbar.capsize": 2.5,
+    "axes.prop_cycle": cycler(color=list(COLORS)),
+    "figure.dpi": 100,
+    "savefig.dpi": 200,
+    "savefig.bbox": "tight",
+    "savefig.pad_inches": 0.03,
+    "svg.fonttype": "none",
+    "svg.hashsalt": "jamanalysis",  # reproducible SVG ids
+    "mathtext.default": "regular",
+}
+
+#: Single-column width (inches) of the paper's journal.
+WIDTH = 3.4
+
+
+@contextmanager
+def style():
+    """Context manager applying :data:`STYLE`."""
+    import matplotlib as mpl
+
+    with mpl.rc_context(STYLE):
+        yield
+
+
+def new_figure(nrows: int = 1, ncols: int = 1, *, width: float = WIDTH, height: float | None = None,
+               sharex: bool = False):
+    """A Figure with an Agg canvas and ``nrows`` × ``ncols`` axes (flattened list)."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    with style():
+        h = height if height is not None else 2.5 * nrows if ncols == 1 else 2.5
+        fig = Figure(figsize=(width, h), layout="constrained")
+        FigureCanvasAgg(fig)
+        axes = fig.subplots(nrows, ncols, sharex=sharex, squeeze=False).ravel().tolist()
+    return fig, axes
+
+
+def _axes(ax, n: int, **kw):
+    """(figure, list of n axes) from the caller's ax (one Axes, or a sequence of n) or new ones."""
+    if ax is None:
+        return new_figure(n, 1, sharex=True, **kw)
+    axs = list(ax) if isinstance(ax, (list, tuple, np.ndarray)) else [ax]
+    if len(axs) == 1 and n > 1:
+        axs = axs * n  # all panels on the caller's single axes
+    if len(axs) != n:
+        raise ValueError(f"expected {n} axes, got {len(axs)}")
+    return axs[0].figure, axs
+
+
+def _positive(x, y):
+    x = np.asarray(x, dtype=np.float64)
+    y = np.asarray(y, dtype=np.float64)
+    ok = np.isfinite(x) & np.isfinite(y) & (y > 0)
+    return x[ok], y[ok]
+
+
+def _finite(*arrays):
+    arrs = [np.asarray(a, dtype=np.float64) for a in arrays]
+    ok = np.ones(arrs[0].shape, dtype=bool)
+    for a in arrs:
+        ok &= np.isfinite(a)
+    return [a[ok] for a in arrs]
+
+
+def _mark_times(ax, times, label: str | None = r"$t_{jam}$"):
+    for k, t in enumerate(times):
+        if t is not None and np.isfinite(t):
+            ax.axvline(t, color=COLORS[-1], ls="--", lw=0.8, label=label if k == 0 else None)
+
+
+def _as_list(v):
+    if v is None:
+        return []
+    if np.ndim(v) == 0:
+        return [float(v)]
+    return [float(t) for t in v]
+
+
+# ----------------------------------------------------------------------------- time series
+def thermo_vs_time(time, ke, pressure, phi=None, *, t_jam=None, p_target=None, stage_starts=None,
+                   ax=None):
+    """KE, P and φ against time with t_jam marked (the paper's Fig. 2C).
+
+    Parameters
+    ----------
+    time, ke, pressure
+        Thermo series (KE in any positive normalisation; plotted on a log axis).
+    phi
+        Packing fraction series (a third panel), optional.
+    t_jam
+        One time or one per stage (dashed vertical lines).
+    p_target
+        Applied pressure(s): a dotted horizontal line in the P panel.
+    stage_starts
+        Times at which stages begin (thin grey lines).
+    ax
+        Two or three axes (KE, P[, φ]), or one axes for everything; new figure if None.
+    """
+    with style():
+        n = 3 if phi is not None else 2
+        fig, axs = _axes(ax, n, height=1.6 * n + 0.3)
+        t, k = _positive(time, ke)
+        axs[0].plot(t, k, color=COLORS[0], label="KE")
+        if k.size:
+            axs[0].set_yscale("log")
+        axs[0].set_ylabel("KE")
+        t, p = _positive(time, pressure)
+        axs[1].plot(t, p, color=COLORS[1], label="P")
+        if p.size:
+            axs[1].set_yscale("log")
+        for pt in _as_list(p_target):
+            if pt > 0:
+                axs[1].axhline(pt, color=COLORS[-1], ls=":", lw=0.8)
+        axs[1].set_ylabel("P")
+        if phi is not None:
+            t, f = _finite(time, phi)
+            axs[2].plot(t, f, color=COLORS[2], label=r"$\phi$")
+            axs[2].set_ylabel(r"$\phi$")
+        for a in axs[:n]:
+            for s in _as_list(stage_starts):
+                a.axvline(s, color="0.7", lw=0.6)
+            _mark_times(a, _as_list(t_jam), r"$t_{jam}$" if a is axs[0] else None)
+        axs[n - 1].set_xlabel(r"t / $\tau$")
+        if _as_list(t_jam):
+            axs[0].legend(loc="best")
+    return fig
+
+
+def stress_vs_time(time, stresses: Mapping[str, Sequence[float]], *, target=None, t_jam=None, ax=None):
+    """Stress components against time (the paper's Fig. 2A diagonal / 2B off-diagonal).
+
+    Parameters
+    ----------
+    stresses
+        Component name → series, e.g. ``{"Pxx": ..., "Pxy": ...}``; names whose last two
+        letters are equal (xx, yy, zz) go to the first panel, the others to the second.
+    target
+        Applied diagonal stress(es) (dotted line).
+    ax
+        Two axes (diagonal, off-diagonal) or one for all; new figure if None.
+    """
+    with style():
+        fig, axs = _axes(ax, 2, height=3.6)
+        diag = {k: v for k, v in stresses.items() if len(k) >= 2 and k[-1].lower() == k[-2].lower()}
+        off = {k: v for k, v in stresses.items() if k not in diag}
+        for i, (name, series) in enumerate(diag.items()):
+            t, s = _finite(time, series)
+            axs[0].plot(t, s, color=COLORS[i % 7], label=_comp_label(name))
+        for i, (name, series) in enumerate(off.items()):
+            t, s = _finite(time, series)
+            axs[1].plot(t, s, color=COLORS[(i + 3) % 7], label=_comp_label(name))
+        for pt in _as_list(target):
+            axs[0].axhline(pt, color=COLORS[-1], ls=":", lw=0.8)
+        axs[1].axhline(0.0, color="0.6", lw=0.6)
+        diag_ax, off_ax = axs
+        diag_ax.set_ylabel(r"$P_{\alpha\alpha}$")
+        off_ax.set_ylabel(r"$P_{\alpha\beta}$" if off_ax is not diag_ax else "stress")
+        if diag and axs[0] is not axs[1] and _all_positive(diag.values()):
+            axs[0].set_yscale("log")
+        for a in {id(a): a for a in axs}.values():
+            _mark_times(a, _as_list(t_jam), None)
+            if a.get_legend_handles_labels()[0]:
+                a.legend(loc="best", ncols=3)
+        axs[-1].set_xlabel(r"t / $\tau$")
+    return fig
+
+
+def _comp_label(name: str) -> str:
+    sub = name[-2:].lower()
+    return rf"$P_{{{sub}}}$"
+
+
+def _all_positive(series) -> bool:
+    vals = np.concatenate([np.asarray(v, dtype=np.float64).ravel() for v in series])
+    vals = vals[np.isfinite(vals)]
+    return bool(vals.size) and bool(np.all(vals > 0))
+
+
+# ------------------------------------------------------------------------------ ensembles
+def vs_pressure(groups: Mapping[str, tuple], *, ylabel: str, ax=None, xlabel: str = r"$P_a$"):
+    """Mean ± std over seeds against applied pressure, one series per protocol (log x).
+
+    Parameters
+    ----------
+    groups
+        Label → ``(pressure, mean, std)`` arrays (``std`` may be None or contain NaN for
+        single-seed points: drawn without a bar).
+    """
+    with style():
+        fig, (a,) = _axes(ax, 1)
+        any_pos = False
+        for i, (label, data) in enumerate(groups.items()):
+            p, m = np.asarray(data[0], dtype=np.float64), np.asarray(data[1], dtype=np.float64)
+            s = np.full_like(m, np.nan) if len(data) < 3 or data[2] is None else np.asarray(data[2], dtype=np.float64)
+            ok = np.isfinite(p) & (p > 0) & np.isfinite(m)
+            order = np.argsort(p[ok])
+            p, m, s = p[ok][order], m[ok][order], s[ok][order]
+            any_pos |= p.size > 0
+            a.errorbar(p, m, yerr=np.where(np.isfinite(s), s, 0.0), color=COLORS[i % 7],
+                       marker=MARKERS[i % len(MARKERS)], ms=4, lw=1.0, label=str(label), mfc="white")
+        if any_pos:
+            a.set_xscale("log")
+        a.set_xlabel(xlabel)
+        a.set_ylabel(ylabel)
+        if groups:
+            a.legend(loc="best")
+    return fig
+
+
+def phi_vs_pressure(groups: Mapping[str, tuple], ax=None):
+    """φ(P_a) with std over seeds per protocol (the paper's Figs. 3, 5A)."""
+    return vs_pressure(groups, ylabel=r"$\phi$", ax=ax)
+
+
+def z_vs_pressure(groups: Mapping[str, tuple], ax=None):
+    """Z(P_a) with std over seeds per protocol (the paper's Fig. 5B)."""
+    return vs_pressure(groups, ylabel="Z", ax=ax)
+
+
+def phi_vs_cycles(n_cycle, phi, fits: Mapping[str, object] | None = None, *, best: str | None = None,
+                  label: str | None = None, ax=None):
+    """φ(N_cycle) with the KWW and logarithmic fits (the paper's Fig. 4).
+
+    Parameters
+    ----------
+    fits
+        Name → an object with ``curve(x)`` (a :class:`jamanalysis.fits.FitResult`), or None.
+    best
+        Name of the better fit (drawn solid, the other dashed).
+    """
+    with style():
+        fig, (a,) = _axes(ax, 1)
+        n, f = _finite(n_cycle, phi)
+        a.plot(n, f, ls="none", marker="o", mfc="white", color=COLORS[0], label=label or "simulation")
+        pos = n[n > 0]
+        if pos.size:
+            a.set_xscale("log")
+            grid = np.geomspace(pos.min(), pos.max(), 200)
+        else:
+            grid = np.linspace(0, 1, 2)
+        names = {"kww": "KWW", "log": "log law"}
+        for i, (name, res) in enumerate((fits or {}).items()):
+            if res is None:
+                continue
+            a.plot(grid, res.curve(grid), color=COLORS[1 + i], ls="-" if name == best or best is None else "--",
+                   label=names.get(name, name) + (" (best)" if name == best else ""))
+        a.set_xlabel(r"$N_{cycle}$")
+        a.set_ylabel(r"$\phi$")
+        a.legend(loc="best")
+    return fig
+
+
+# ------------------------------------------------------------------------------- forces
+def mobilization_distribution(hists: Mapping[str, tuple], *, logy: bool = False, ax=None):
+    """P(F_s/μF_n), one step curve per pressure (the paper's Fig. 8A/B).
+
+    Parameters
+    ----------
+    hists
+        Label → ``(edges, p)``: the analyze record's ``mobilization`` histogram
+        (``p`` sums to 1 over the bins); plotted as a probability density.
+    """
+    with style():
+        fig, (a,) = _axes(ax, 1)
+        positive = False
+        for i, (label, (edges, p)) in enumerate(hists.items()):
+            e = np.asarray(edges, dtype=np.float64)
+            pp = np.asarray(p, dtype=np.float64)
+            if e.size != pp.size + 1 or not np.isfinite(pp).any():
+                continue
+            dens = np.where(np.isfinite(pp), pp, 0.0) / np.diff(e)
+            positive |= bool(np.any(dens > 0))
+            if logy:
+                dens = np.where(dens > 0, dens, np.nan)  # gaps, not log(0)
+            a.stairs(dens, e, color=COLORS[i % 7], lw=1.2, label=str(label))
+        if logy and positive:
+            a.set_yscale("log")
+        a.set_xlim(0, 1)
+        a.set_xlabel(r"$F_s / \mu_s F_n$")
+        a.set_ylabel(r"$P(F_s / \mu_s F_n)$")
+        if hists:
+            a.legend(loc="best")
+    return fig
+
+
+def phi_vs_fslide(groups: Mapping[str, tuple], ax=None):
+    """φ against the fraction of sliding contacts f_slide (the paper's Fig. 8C).
+
+    Parameters
+    ----------
+    groups
+        Label → ``(f_slide, phi)`` or ``(f_slide, phi, phi_std, f_slide_std)`` arrays.
+    """
+    with style():
+        fig, (a,) = _axes(ax, 1)
+        for i, (label, data) in enumerate(groups.items()):
+            fs, ph = np.asarray(data[0], dtype=np.float64), np.asarray(data[1], dtype=np.float64)
+            ye = np.asarray(data[2], dtype=np.float64) if len(data) > 2 and data[2] is not None else np.full_like(ph, np.nan)
+            xe = np.asarray(data[3], dtype=np.float64) if len(data) > 3 and data[3] is not None else np.full_like(ph, np.nan)
+            ok = np.isfinite(fs) & np.isfinite(ph)
+            a.errorbar(fs[ok], ph[ok], yerr=np.nan_to_num(ye[ok]), xerr=np.nan_to_num(xe[ok]), ls="none",
+                       marker=MARKERS[i % len(MARKERS)], color=COLORS[i % 7], mfc="white", label=str(label))
+        a.set_xlabel(r"$f_{slide}$")
+        a.set_ylabel(r"$\phi$")
+        if groups:
+            a.legend(loc="best")
+    return fig
+
+
+# --------------------------------------------------------------------------------- saving
+def save(fig, stem: str | os.PathLike, formats: Sequence[str] = ("png", "svg")) -> list[Path]:
+    """Write ``STEM.png`` and ``STEM.svg`` (each through a temporary file and a rename).
+
+    Returns the paths written.
+    """
+    stem = Path(stem)
+    parent = stem.parent if str(stem.parent) else Path(".")
+    written = []
+    with style():
+        for fmt in formats:
+            out = stem.with_name(stem.name + "." + fmt)
+            fd, tmp = tempfile.mkstemp(prefix=f".{out.name}.", suffix=".tmp", dir=parent)
+            try:
+                with os.fdopen(fd, "wb") as f:
+                    fig.savefig(f, format=fmt, metadata=_metadata(fmt))
+                os.chmod(tmp, 0o666 & ~_umask())
+                os.replace(tmp, out)
+            except BaseException:
+                try:
+                    os.unlink(tmp)
+                except OSError:
+                    pass
+                raise
+            written.append(out)
+    return written
+
+
+def _umask() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
+
+
+def _metadata(fmt: str) -> dict:
+    # no dates in the files: reruns give identical figures
+    if fmt == "svg":
+        return {"Date": None, "Creator": "jamanalysis"}
+    if fmt == "png":
+        return {"Software": "jamanalysis"}
+    if fmt == "pdf":
+        return {"CreationDate": None, "Creator": "jamanalysis"}
+    return {}

@@ -1,0 +1,255 @@
+"""KWW and logarithmic fits of φ(N_cycle): parameter recovery, model choice, bad data, CLI."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+pytest.importorskip("lmfit")
+
+from jamanalysis import fits  # noqa: E402
+from jamanalysis.cli import main  # noqa: E402
+
+#: Cycle numbers like the paper's Fig. 4 (1 to 1000, log-spaced, integers).
+N_CYCLES = np.unique(np.round(np.geomspace(1, 1000, 40)))
+#: Parameters inside the paper's range (1 < α < 500, 0.14 < β < 0.65 in experiments).
+KWW_TRUE = {"phi_inf": 0.640, "phi0": 0.600, "alpha": 20.0, "beta": 0.5}
+LOG_TRUE = {"phi_f": 0.650, "dphi": 0.050, "B": 0.3, "tau": 2.0}
+NOISE = 5e-4
+SEEDS = range(40)
+
+
+def _kww_data(seed, noise=NOISE):
+    rng = np.random.default_rng(seed)
+    return N_CYCLES, fits.kww(N_CYCLES, **KWW_TRUE) + rng.normal(0.0, noise, N_CYCLES.size)
+
+
+def _log_data(seed, noise=NOISE):
+    rng = np.random.default_rng(seed)
+    return N_CYCLES, fits.log_law(N_CYCLES, **LOG_TRUE) + rng.normal(0.0, noise, N_CYCLES.size)
+
+
+def test_curves_limits():
+    assert fits.kww(0.0, **KWW_TRUE) == pytest.approx(KWW_TRUE["phi0"])
+    assert fits.kww(1e9, **KWW_TRUE) == pytest.approx(KWW_TRUE["phi_inf"])
+    assert fits.log_law(0.0, **LOG_TRUE) == pytest.approx(LOG_TRUE["phi_f"] - LOG_TRUE["dphi"])
+    # at N = α the KWW law has covered 1 − 1/e of the way
+    mid = fits.kww(KWW_TRUE["alpha"], **KWW_TRUE)
+    frac = (mid - KWW_TRUE["phi0"]) / (KWW_TRUE["phi_inf"] - KWW_TRUE["phi0"])
+    assert frac == pytest.approx(1 - np.exp(-1))
+
+
+@pytest.mark.parametrize("model, gen", [("kww", _kww_data), ("log", _log_data)])
+def test_guess_starts_close(model, gen):
+    """The data-driven guess alone lands near the truth (no hand-tuned start)."""
+    x, y = gen(0, noise=0.0)
+    m = fits.KWWModel() if model == "kww" else fits.LogLawModel()
+    pars = m.guess(y, x=x)
+    resid = m.eval(pars, x=x) - y
+    assert np.sqrt(np.mean(resid ** 2)) < 2e-3
+
+
+def test_kww_recovers_parameters_seed0():
+    x, y = _kww_data(0)
+    r = fits.fit(x, y, "kww")
+    assert r.errorbars and r.notes == []
+    for name, true in KWW_TRUE.items():
+        assert abs(r.value(name) - true) <= 2 * r.stderr(name), name
+    assert r.residual_std == pytest.approx(NOISE, rel=0.3)
+    assert r.n_points == N_CYCLES.size
+
+
+@pytest.mark.parametrize("model, gen, true", [("kww", _kww_data, KWW_TRUE), ("log", _log_data, LOG_TRUE)])
+def test_coverage_over_seeds(model, gen, true):
+    """Over many noise draws, |fit − truth| ≤ 2 stderr in about 95 % of them (not one lucky draw)."""
+    hits = {k: 0 for k in true}
+    for seed in SEEDS:
+        r = fits.fit(*gen(seed), model)
+        assert r.errorbars, seed
+        for k, v in true.items():
+            hits[k] += abs(r.value(k) - v) <= 2 * r.stderr(k)
+    n = len(SEEDS)
+    for k, h in hits.items():
+        # binomial(40, 0.95): P(h < 32) ≈ 1e-3; nonlinear fits cover slightly less than nominal
+        assert h >= 0.8 * n, (k, h)
+    # standard errors are honest, not inflated: the typical |error|/stderr is O(1)
+    r = fits.fit(*gen(123), model)
+    z = [abs(r.value(k) - v) / r.stderr(k) for k, v in true.items()]
+    assert max(z) < 4
+
+
+def test_aic_prefers_the_true_law():
+    kww_wins = sum(fits.fit_all(*_kww_data(s, 2e-4))[1] == "kww" for s in range(20))
+    log_wins = sum(fits.fit_all(*_log_data(s, 2e-4))[1] == "log" for s in range(20))
+    assert kww_wins >= 18
+    assert log_wins >= 18
+
+
+def test_best_model_is_lowest_aic():
+    res, best, _ = fits.fit_all(*_kww_data(1))
+    assert best == min(res, key=lambda k: res[k].aic)
+    assert fits.best_model({"kww": None, "log": res["log"]}) == "log"
+    assert fits.best_model({}) is None
+
+
+def test_decreasing_data_fit():
+    """Dilation (φ decreasing with N) is a valid KWW fit with φ0 > φ∞."""
+    x = N_CYCLES
+    y = fits.kww(x, 0.58, 0.62, 5.0, 0.7) + np.random.default_rng(3).normal(0, 1e-4, x.size)
+    r = fits.fit(x, y, "kww")
+    assert r.value("phi0") > r.value("phi_inf")
+    assert r.value("phi_inf") == pytest.approx(0.58, abs=1e-3)
+
+
+@pytest.mark.parametrize("x, y, msg", [
+    ([1, 2, 3, 4], [0.60, 0.61, 0.62, 0.63], "too few points"),
+    ([1, 2, 3, 4, 5, 6], [0.6] * 6, "does not vary"),
+    ([1, 1, 1, 2, 2, 2], [0.60, 0.61, 0.6, 0.62, 0.63, 0.62], "too few distinct x"),
+    ([1, 2, 3, 4, 5, 6], [0.6, 0.61, np.nan, 0.62, 0.63, 0.62], "non-finite"),
+    ([-1, 2, 3, 4, 5, 6], [0.6, 0.61, 0.6, 0.62, 0.63, 0.62], "non-negative"),
+    ([1, 2, 3, 4, 5, 6], [0.6, 1.61, 0.6, 0.62, 0.63, 0.62], "packing fraction"),
+    ([1, 2, 3, 4, 5, 6], [0.6, 0.61], "different lengths"),
+])
+@pytest.mark.parametrize("model", ["kww", "log"])
+def test_bad_data_fails_clearly(x, y, msg, model):
+    with pytest.raises(fits.FitError, match=msg):
+        fits.fit(x, y, model, source="t.csv")
+    with pytest.raises(fits.FitError, match="t.csv"):
+        fits.fit(x, y, model, source="t.csv")
+
+
+def test_failed_covariance_is_reported(monkeypatch):
+    """When lmfit cannot estimate the covariance, every stderr is None and a note says so."""
+    import lmfit
+
+    real_fit = lmfit.Model.fit
+
+    def no_covar(self, *a, **k):
+        res = real_fit(self, *a, **k)
+        res.errorbars = False
+        for p in res.params.values():
+            p.stderr = None
+        return res
+
+    monkeypatch.setattr(lmfit.Model, "fit", no_covar)
+    r = fits.fit(*_kww_data(0), "kww")
+    assert not r.errorbars
+    assert all(v["stderr"] is None for v in r.params.values())
+    assert any("covariance could not be estimated" in n for n in r.notes)
+    assert json.loads(json.dumps(r.to_json()))["params"]["beta"]["stderr"] is None
+
+
+def test_fit_failure_raises(monkeypatch):
+    import lmfit
+
+    real_fit = lmfit.Model.fit
+
+    def fails(self, *a, **k):
+        res = real_fit(self, *a, **k)
+        res.success = False
+        res.message = "boom"
+        return res
+
+    monkeypatch.setattr(lmfit.Model, "fit", fails)
+    with pytest.raises(fits.FitError, match="did not converge"):
+        fits.fit(*_kww_data(0), "kww")
+    with pytest.raises(fits.FitError, match="did not converge"):
+        fits.fit_all(*_kww_data(0))
+
+
+def test_parameters_stay_in_bounds_on_noise():
+    """Pure noise about a constant: any fit returned keeps physical parameters."""
+    rng = np.random.default_rng(7)
+    y = 0.6 + rng.normal(0, 1e-3, N_CYCLES.size)
+    res, _, _ = fits.fit_all(N_CYCLES, y)
+    k = res["kww"]
+    assert 0 <= k.value("phi_inf") <= 1 and 0 <= k.value("phi0") <= 1
+    assert k.value("alpha") > 0 and 0 < k.value("beta") <= fits.BETA_MAX
+    lg = res["log"]
+    assert lg is None or (lg.value("B") > 0 and lg.value("tau") > 0)
+
+
+# ------------------------------------------------------------------------------- CLI
+def _write_csv(path, x, y, names=("N_cycle", "phi")):
+    path.write_text(f"{names[0]},{names[1]}\n" + "".join(f"{a:g},{float(b)!r}\n" for a, b in zip(x, y)))
+    return path
+
+
+def test_cli_json(tmp_path, capsys):
+    table = _write_csv(tmp_path / "phi.csv", *_kww_data(0))
+    assert main(["fit", str(table), "--x", "N_cycle", "--y", "phi", "--json", "fit.json"]) == 0
+    out = json.loads((tmp_path / "fit.json").read_text())
+    assert set(out) == {"kww", "log", "best"}
+    assert set(out["kww"]) == {"params", "residual_std", "aic"}
+    assert set(out["kww"]["params"]) == {"phi_inf", "phi0", "alpha", "beta"}
+    assert set(out["log"]["params"]) == {"phi_f", "dphi", "B", "tau"}
+    for p in out["kww"]["params"].values():
+        assert set(p) == {"value", "stderr"}
+    assert out["best"] == "kww"
+    assert out["kww"]["params"]["alpha"]["value"] == pytest.approx(KWW_TRUE["alpha"], rel=0.2)
+    table_out = capsys.readouterr().out
+    assert "phi_inf" in table_out and "best: kww" in table_out
+
+
+def test_cli_single_model_and_stdout(tmp_path, capsys):
+    table = _write_csv(tmp_path / "phi.csv", *_log_data(0))
+    assert main(["fit", str(table), "--x", "N_cycle", "--y", "phi", "--model", "log", "--json", "-"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert set(out) == {"log", "best"} and out["best"] == "log"
+
+
+def test_cli_table_without_json(tmp_path, capsys):
+    table = _write_csv(tmp_path / "phi.csv", *_kww_data(2))
+    assert main(["fit", str(table), "--x", "N_cycle", "--y", "phi", "--model", "kww"]) == 0
+    out = capsys.readouterr().out
+    assert "residual_std" in out and "aic" in out and "±" in out
+
+
+@pytest.mark.parametrize("content, args, msg", [
+    (None, [], "no such file"),
+    ("", [], "empty"),
+    ("N_cycle,phi\n1,0.6\n2,abc\n3,0.6\n4,0.6\n5,0.6\n6,0.61\n", [], "not numeric: 'abc' (data row 2)"),
+    ("N_cycle,phi\n1,0.6\n2,0.61\n3,0.62\n", [], "too few points"),
+    ("N_cycle,phi\n" + "".join(f"{i},0.6\n" for i in range(10)), [], "does not vary"),
+    ("N_cycle,phi\n1,0.6\n", ["--x", "N"], "no column 'N' (columns: N_cycle, phi)"),
+])
+def test_cli_bad_input_one_line(tmp_path, capsys, content, args, msg):
+    table = tmp_path / "phi.csv"
+    if content is not None:
+        table.write_text(content)
+    argv = ["fit", str(table), "--x", "N_cycle", "--y", "phi"] + args
+    if "--x" in args:
+        argv = ["fit", str(table), "--y", "phi"] + args
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1, err
+    assert err.startswith(f"jamanalyze: error: {table}: ")
+    assert msg in err
+
+
+def test_cli_parquet(tmp_path, capsys):
+    pd = pytest.importorskip("pandas")
+    pytest.importorskip("pyarrow")
+    x, y = _kww_data(0)
+    pd.DataFrame({"N_cycle": x, "phi": y}).to_parquet(tmp_path / "phi.parquet")
+    assert main(["fit", str(tmp_path / "phi.parquet"), "--x", "N_cycle", "--y", "phi", "--json", "-"]) == 0
+    assert json.loads(capsys.readouterr().out)["best"] == "kww"
+
+
+def test_cli_parquet_without_pyarrow_is_clear(tmp_path, capsys, monkeypatch):
+    import builtins
+
+    real_import = builtins.__import__
+
+    def no_pyarrow(name, *a, **k):
+        if name.split(".")[0] in ("pyarrow", "fastparquet"):
+            raise ImportError(f"No module named {name!r}")
+        return real_import(name, *a, **k)
+
+    (tmp_path / "phi.parquet").write_bytes(b"PAR1 not really")
+    monkeypatch.setattr(builtins, "__import__", no_pyarrow)
+    assert main(["fit", str(tmp_path / "phi.parquet"), "--x", "a", "--y", "b"]) == 2
+    err = capsys.readouterr().err
+    assert "pyarrow" in err and err.count("\n") == 1
