@@ -1,0 +1,113 @@
+"""`jamanalyze analyze` end to end: JSON schema, frames, per-particle output, LIGGGHTS dumps."""
+
+import csv
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import jamanalysis as ja
+from jamanalysis.cli import main
+from dumpgen import atom_frame_text, fcc, local_frame_text, write
+from conftest import DATA
+
+EXAMPLE = DATA / "example"
+KEYS = {"timestep", "n_particles", "n_contacts", "n_rattlers", "rattler_fraction", "rattler_cascade", "phi",
+        "phi_all", "Z", "Z_all", "f_slide", "mobilization", "pressure", "pressure_tensor",
+        "kinetic_pressure_tensor"}
+TENSOR = {"xx", "yy", "zz", "xy", "xz", "yz"}
+
+
+def test_example_json_schema_and_per_particle(capsys):
+    code = main(["analyze", str(EXAMPLE / "atoms.dump"), "--contacts", str(EXAMPLE / "contacts.dump"),
+                 "--mu", "0.2", "--min-contacts", "3", "--json", "out.json", "--per-particle", "pp.csv"])
+    assert code == 0, capsys.readouterr().err
+    rec = json.loads(Path("out.json").read_text())
+    assert KEYS <= set(rec)
+    assert set(rec["pressure_tensor"]) == TENSOR and set(rec["kinetic_pressure_tensor"]) == TENSOR
+    assert len(rec["mobilization"]["edges"]) == len(rec["mobilization"]["p"]) + 1
+    assert sum(rec["mobilization"]["p"]) == pytest.approx(1.0)
+    with Path("pp.csv").open() as fh:
+        rows = list(csv.DictReader(fh))
+    assert len(rows) == rec["n_particles"]
+    assert sum(int(r["rattler"]) for r in rows) == rec["n_rattlers"]
+    assert sum(int(r["z"]) for r in rows) == 2 * rec["n_contacts"]
+    # the table is printed too
+    assert "phi_all" in capsys.readouterr().out
+
+
+def test_json_to_stdout_is_pure_json(capsys):
+    code = main(["analyze", str(EXAMPLE / "atoms.dump"), "--mu", "0.2", "--json", "-"])
+    out, _ = capsys.readouterr()
+    assert code == 0
+    rec = json.loads(out)
+    assert rec["pressure_tensor"] is None and rec["f_slide"] is None  # no contact dump: no forces
+
+
+def _multi_frame(tmp_path, gz):
+    L = 4 * np.sqrt(2.0)
+    x = fcc(4, np.sqrt(2.0))
+    n = len(x)
+    text = ""
+    ctext = ""
+    for k, ts in enumerate([0, 100, 200]):
+        r = 0.5 * (1 + 1e-6) if k != 1 else 0.49  # middle frame: no contacts
+        rows = np.column_stack([np.arange(1, n + 1), np.full(n, r), x])
+        text += atom_frame_text(ts, [0, 0, 0], [L, L, L], ["id", "radius", "x", "y", "z"], rows)
+        if ts != 100:
+            ctext += local_frame_text(ts, [0, 0, 0], [L, L, L], ["c_1[1]", "c_1[2]"], [[1, 2]])
+    a = write(tmp_path / ("m.dump.gz" if gz else "m.dump"), text)
+    c = write(tmp_path / "m.local", ctext)
+    return a, c
+
+
+@pytest.mark.parametrize("gz", [False, True])
+def test_frames_all_index_and_last(tmp_path, gz, capsys):
+    a, _ = _multi_frame(tmp_path, gz)
+    assert main(["analyze", str(a), "--frame", "all", "--min-contacts", "0", "--json", "all.json"]) == 0
+    recs = json.loads(Path("all.json").read_text())
+    assert [r["timestep"] for r in recs] == [0, 100, 200]
+    assert [r["Z_all"] for r in recs] == [12.0, 0.0, 12.0]
+    for sel, ts in (["1", 100], ["-3", 0], ["last", 200]):
+        assert main(["analyze", str(a), "--frame", sel, "--min-contacts", "0", "--json", "one.json"]) == 0
+        assert json.loads(Path("one.json").read_text())["timestep"] == ts
+    assert ja.DumpReader(a).timesteps() == [0, 100, 200]
+
+
+def test_frames_paired_by_timestep(tmp_path, capsys):
+    a, c = _multi_frame(tmp_path, False)
+    assert main(["analyze", str(a), "--contacts", str(c), "--frame", "all", "--min-contacts", "0",
+                 "--json", "p.json"]) == 0
+    err = capsys.readouterr().err
+    recs = json.loads(Path("p.json").read_text())
+    assert [r["timestep"] for r in recs] == [0, 200]  # 100 has no contact frame
+    assert [r["n_contacts"] for r in recs] == [1, 1]
+    assert "without a contact frame" in err
+
+
+def test_liggghts_style_dump(tmp_path, capsys):
+    # LIGGGHTS `dump custom` layout: image flags, forces, radius last, fixed z walls
+    L = 4 * np.sqrt(2.0)
+    x = fcc(4, np.sqrt(2.0)) + 0.05
+    n = len(x)
+    cols = ["id", "type", "x", "y", "z", "ix", "iy", "iz", "vx", "vy", "vz", "fx", "fy", "fz",
+            "omegax", "omegay", "omegaz", "radius"]
+    rows = np.column_stack([np.arange(1, n + 1), np.ones(n), x, np.zeros((n, 3)), np.zeros((n, 9)),
+                            np.full(n, 0.5 * (1 + 1e-6))])
+    p = write(tmp_path / "liggghts.dump", atom_frame_text(5, [0, 0, 0], [L, L, L], cols, rows, boundary="pp pp ff"))
+    assert main(["analyze", str(p), "--mu", "0.5", "--json", "l.json"]) == 0
+    rec = json.loads(Path("l.json").read_text())
+    # two free z faces: surface particles of the fcc slab have 8 contacts
+    assert rec["n_contacts"] == (n * 12 - 2 * 32 * 4) // 2
+
+
+def test_image_flags_unwrap(tmp_path):
+    L = 10.0
+    rows = np.array([[1, 0.5, 9.8, 5, 5, -1, 0, 0], [2, 0.5, 0.5, 5, 5, 2, 0, 0]])
+    p = write(tmp_path / "img.dump", atom_frame_text(0, [0, 0, 0], [L, L, L],
+                                                     ["id", "radius", "x", "y", "z", "ix", "iy", "iz"], rows))
+    f = ja.read_frame(p)
+    assert f.unwrapped_positions[:, 0] == pytest.approx([-0.2, 20.5], rel=1e-14)
+    c = ja.contacts_from_positions(f)
+    assert c.n == 1 and c.distance[0] == pytest.approx(0.7)
