@@ -12,7 +12,17 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-__all__ = ["Box"]
+__all__ = ["Box", "transform"]
+
+
+def transform(x: np.ndarray, m: np.ndarray) -> np.ndarray:
+    """Row vectors x (…, 3) mapped by the 3×3 matrix m: x @ m.T.
+
+    Written with ``einsum`` rather than ``@``: for a 3×3 matrix BLAS gains nothing, and its
+    worker threads, spinning on a loaded 2-core machine, made these products up to 50×
+    slower (measured).
+    """
+    return np.einsum("ij,kj->ik", np.asarray(x, dtype=np.float64).reshape(-1, 3), m).reshape(np.shape(x))
 
 
 @dataclass(frozen=True)
@@ -137,15 +147,15 @@ class Box:
     # --- coordinate transforms ----------------------------------------------------------
     def to_fractional(self, x: np.ndarray) -> np.ndarray:
         """Fractional coordinates s = h⁻¹ (x − origin)."""
-        return (np.asarray(x, dtype=np.float64) - self.origin) @ self._hinv.T
+        return transform(np.asarray(x, dtype=np.float64) - self.origin, self._hinv)
 
     def to_cartesian(self, s: np.ndarray) -> np.ndarray:
         """Cartesian coordinates x = origin + h s."""
-        return np.asarray(s, dtype=np.float64) @ self.h.T + self.origin
+        return transform(s, self.h) + self.origin
 
     def lattice_shift(self, dr: np.ndarray) -> np.ndarray:
         """Integer image counts n such that dr − h n is the minimum image (periodic dims)."""
-        s = np.asarray(dr, dtype=np.float64) @ self._hinv.T
+        s = transform(dr, self._hinv)
         n = np.rint(s)
         n[:, ~self.periodic] = 0.0
         return n
@@ -161,7 +171,7 @@ class Box:
         n = self.lattice_shift(dr)
         rows = np.flatnonzero(n.any(axis=1))  # only pairs that cross a face need a shift
         if rows.size:
-            dr[rows] -= n[rows] @ self.h.T
+            dr[rows] -= transform(n[rows], self.h)
         return dr
 
     def wrap(self, x: np.ndarray) -> np.ndarray:
@@ -170,4 +180,4 @@ class Box:
         s = self.to_fractional(x)
         n = np.floor(s)
         n[:, ~self.periodic] = 0.0
-        return x - n @ self.h.T
+        return x - transform(n, self.h)

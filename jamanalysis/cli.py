@@ -12,7 +12,7 @@ from pathlib import Path
 import numpy as np
 
 from . import __version__
-from ._util import atomic_write_text, dumps_json
+from ._util import atomic_write_text, dumps_json, tune_allocator
 from .errors import BackendError, InputError
 
 PROG = "jamanalyze"
@@ -216,6 +216,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv=None) -> int:
+    tune_allocator()
     try:
         args = build_parser().parse_args(argv)
         return args.func(args)

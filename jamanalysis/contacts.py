@@ -11,6 +11,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .box import transform
 from .errors import InputError
 from .frame import Frame
 from .io.dump import LocalFrame
@@ -142,30 +143,44 @@ def contacts_from_positions(frame: Frame) -> Contacts:
     s = box.to_fractional(frame.positions)
     s[:, per] -= np.floor(s[:, per])
     s[:, per] = np.where(s[:, per] >= 1.0, 0.0, s[:, per])  # guard rounding up to 1.0
-    # wrapped Cartesian positions: subtract whole lattice vectors from the given positions
-    wrapped = box.to_cartesian(s)
     margin = np.where(per, cutoff / widths, 0.0)
     src, shift = ghost_images(s, per, margin)
-    pts = wrapped[src] + shift @ box.h.T
+    g_src, g_shift = src[n:], shift[n:]
+    wrapped = box.to_cartesian(s)
+    del s
+    pts = np.concatenate([wrapped, wrapped[g_src] + transform(g_shift, box.h)])
+    del wrapped
     from scipy.spatial import cKDTree  # imported here: the contact-dump path does not need it
 
     tree = cKDTree(pts, balanced_tree=False, compact_nodes=False)
-    pairs = tree.query_pairs(cutoff, output_type="ndarray")
+    pairs = tree.query_pairs(cutoff, output_type="ndarray")  # each with a < b
+    del tree, pts
     if pairs.shape[0] == 0:
         e = np.zeros(0, dtype=np.int64)
         return Contacts(e, e.copy(), np.zeros((0, 3)))
     a, b = pairs[:, 0], pairs[:, 1]
-    # orient so that a is an original point when one of them is
-    swap = (a >= n) & (b < n)
-    a, b = np.where(swap, b, a), np.where(swap, a, b)
-    sa, sb = src[a], src[b]
-    keep = (a < n) & (sa < sb)  # each unordered pair once (ghost pairs appear twice)
-    i, j = sa[keep].astype(np.int64), sb[keep].astype(np.int64)
-    rij = box.minimum_image(frame.positions[i] - frame.positions[j])
-    d2 = np.einsum("ij,ij->i", rij, rij)
+    # originals come first, so a is the original whenever one of the two is. A pair with a
+    # ghost appears twice (i with an image of j, j with an image of i): keep it once.
+    ghost = b >= n
+    sb = b.copy()
+    sb[ghost] = g_src[b[ghost] - n]
+    keep = (a < n) & (~ghost | (a < sb))
+    i = a[keep].astype(np.int64)
+    j = sb[keep].astype(np.int64)
+    del pairs, a, b, sb, keep, ghost
+    return _touching(frame, i, j)
+
+
+def _touching(frame: Frame, i: np.ndarray, j: np.ndarray, fn=None, ft=None) -> Contacts:
+    """Contacts among candidate pairs: |r_ij| < R_i + R_j (strict, as LAMMPS), with r_ij the
+    float64 minimum image of the frame's positions (the same arithmetic for every path)."""
+    rij = frame.box.minimum_image(frame.positions[i] - frame.positions[j])
     rs = frame.radii[i] + frame.radii[j]
-    touch = d2 < rs * rs
-    return Contacts(i[touch], j[touch], rij[touch])
+    touch = np.einsum("ij,ij->i", rij, rij) < rs * rs
+    if touch.all():
+        return Contacts(i, j, rij, fn, ft)
+    return Contacts(i[touch], j[touch], rij[touch], None if fn is None else fn[touch],
+                    None if ft is None else ft[touch])
 
 
 def contacts_from_local(frame: Frame, local: LocalFrame, *, check_distance: bool = True) -> Contacts:

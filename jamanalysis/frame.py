@@ -6,7 +6,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .box import Box
+from .box import Box, transform
 from .errors import InputError
 
 __all__ = ["Frame"]
@@ -64,7 +64,7 @@ class Frame:
         """(N, 3) float: positions with image flags applied (as given when there are none)."""
         if self.images is None:
             return self.positions
-        return self.positions + self.images @ self.box.h.T
+        return self.positions + transform(self.images, self.box.h)
 
     def validate(self) -> "Frame":
         """Check the physical sanity of the frame; raise :class:`InputError` if broken."""
