@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import os
 import sys
+from pathlib import Path
 from typing import Iterator
 
 from .contacts import Contacts, contacts_from_local, contacts_from_positions
@@ -40,6 +41,9 @@ def iter_frames(atoms: str | os.PathLike, contacts: str | os.PathLike | None = N
     warn
         Callable taking a message for frames that have no contact frame (default: stderr).
     """
+    if is_foreign_trajectory(atoms):
+        yield from _foreign_frames(atoms, contacts, frame, radius)
+        return
     reader = DumpReader(atoms, radius=radius)
     if contacts is None:
         for f in reader.frames(frame):
@@ -82,6 +86,49 @@ def iter_frames(atoms: str | os.PathLike, contacts: str | os.PathLike | None = N
         raise InputError(cpath, "atom and contact dumps share no timestep")
     if skipped:
         warn(f"{len(skipped)} atom frame(s) without a contact frame skipped (timesteps {_span(skipped)})")
+
+
+#: File types read through ase/MDAnalysis rather than as LAMMPS dumps.
+FOREIGN_SUFFIXES = {".xyz", ".extxyz", ".traj", ".dcd", ".xtc", ".trr", ".pdb", ".gro", ".nc", ".ncdf",
+                    ".h5md", ".cif", ".vasp", ".data"}
+
+
+def is_foreign_trajectory(path) -> bool:
+    """Whether a path names a trajectory format other than a LAMMPS dump (by suffix)."""
+    suffixes = [x.lower() for x in Path(path).suffixes]
+    if suffixes and suffixes[-1] == ".gz":
+        suffixes = suffixes[:-1]
+    return bool(suffixes) and suffixes[-1] in FOREIGN_SUFFIXES
+
+
+def _foreign_frames(path, contacts, frame, radius):
+    """Frames of an ase/MDAnalysis trajectory (radii from ``radius`` or the file), contacts
+    from positions: the contact search stays the project's own float64 code."""
+    from .interop import iter_trajectory
+
+    if contacts is not None:
+        raise InputError(contacts, "a contact dump can only be paired with a LAMMPS atom dump")
+    frames = iter_trajectory(path, radii=radius)
+    if frame == "all":
+        for f in frames:
+            yield f, contacts_from_positions(f)
+        return
+    chosen = None
+    if frame == "last" or (isinstance(frame, int) and frame < 0):
+        from collections import deque
+
+        keep = deque(frames, maxlen=1 if frame == "last" else -frame)
+        if frame != "last" and len(keep) < -frame:
+            raise InputError(path, f"frame {frame} requested but the trajectory has fewer frames")
+        chosen = keep[0] if keep else None
+    else:
+        for k, f in enumerate(frames):
+            if k == frame:
+                chosen = f
+                break
+    if chosen is None:
+        raise InputError(path, f"no frame {frame} in the trajectory")
+    yield chosen, contacts_from_positions(chosen)
 
 
 def _span(steps) -> str:
