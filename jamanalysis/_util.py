@@ -27,19 +27,26 @@ def clean_json(obj):
     return obj
 
 
-def atomic_write_text(path: str | os.PathLike, text: str, protect=()) -> None:
-    """Write ``text`` to ``path`` through a temporary file in the same directory and a
-    rename, so that a reader never sees a partial file and a failure leaves any previous
-    file intact. Refuses to overwrite any of the ``protect`` paths (the inputs)."""
+def check_output_path(path: str | os.PathLike, protect=()) -> Path:
+    """Fail (before any work) on an output file path that cannot or must not be written:
+    one of the ``protect`` paths (the inputs), a directory, or one in a missing directory."""
     p = Path(path)
     for q in protect:
         if q is not None and p.exists() and Path(q).exists() and os.path.samefile(p, q):
             raise InputError(p, "refusing to overwrite an input file with results")
     if p.is_dir():
         raise InputError(p, "is a directory; give a file name for the output")
+    if not (p.parent if str(p.parent) else Path(".")).is_dir():
+        raise InputError(p, f"output directory {str(p.parent)!r} does not exist")
+    return p
+
+
+def atomic_write_text(path: str | os.PathLike, text: str, protect=()) -> None:
+    """Write ``text`` to ``path`` through a temporary file in the same directory and a
+    rename, so that a reader never sees a partial file and a failure leaves any previous
+    file intact. Refuses to overwrite any of the ``protect`` paths (the inputs)."""
+    p = check_output_path(path, protect)
     parent = p.parent if str(p.parent) else Path(".")
-    if not parent.is_dir():
-        raise InputError(p, f"output directory {str(parent)!r} does not exist")
     fd, tmp = tempfile.mkstemp(prefix=f".{p.name}.", suffix=".tmp", dir=parent)
     try:
         with os.fdopen(fd, "w", newline="") as f:

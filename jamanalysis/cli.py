@@ -12,7 +12,7 @@ from pathlib import Path
 import numpy as np
 
 from . import __version__
-from ._util import atomic_write_text, dumps_json, tune_allocator
+from ._util import atomic_write_text, check_output_path, dumps_json, tune_allocator
 from .errors import BackendError, InputError
 
 PROG = "jamanalyze"
@@ -89,18 +89,6 @@ def format_table(records: list[dict]) -> str:
     return out.getvalue()
 
 
-def _check_output(path, protect) -> None:
-    """Fail early (before any work) on an output path that cannot or must not be written."""
-    p = Path(path)
-    for q in protect:
-        if q is not None and p.exists() and Path(q).exists() and os.path.samefile(p, q):
-            raise InputError(p, "refusing to overwrite an input file with results")
-    if p.is_dir():
-        raise InputError(p, "is a directory; give a file name for the output")
-    if not (p.parent if str(p.parent) else Path(".")).is_dir():
-        raise InputError(p, f"output directory {str(p.parent)!r} does not exist")
-
-
 def cmd_analyze(args) -> int:
     # Overflow in absurd (but finite) input must not surface as numpy warnings.
     with np.errstate(all="ignore"):
@@ -119,7 +107,7 @@ def _analyze_command(args) -> int:
     protect = [args.atoms, args.contacts]
     for out in (args.json, args.per_particle):
         if out and out != "-":
-            _check_output(out, protect)
+            check_output_path(out, protect)
     records = []
     per_particle = []
     notes_seen = set()
