@@ -92,12 +92,23 @@ def format_fits(results: dict, best: str | None, n: int, xname: str, yname: str)
     return out.getvalue()
 
 
+def check_output(path, table) -> None:
+    """Fail before any work on an output file that cannot or must not be written."""
+    p = Path(path)
+    if p.exists() and Path(table).exists() and os.path.samefile(p, table):
+        raise InputError(p, "refusing to overwrite the input table with results")
+    if p.is_dir():
+        raise InputError(p, "is a directory; give a file name for the output")
+    parent = p.parent if str(p.parent) else Path(".")
+    if not parent.is_dir():
+        raise InputError(p, f"output directory {str(parent)!r} does not exist")
+
+
 def cmd_fit(args) -> int:
-    from .cli import _check_output
     from .fits import fit_all
 
     if args.json and args.json != "-":
-        _check_output(args.json, [args.table])
+        check_output(args.json, args.table)
     df = read_table(args.table)
     x = numeric_column(df, args.x, args.table)
     y = numeric_column(df, args.y, args.table)

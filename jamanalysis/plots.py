@@ -54,8 +54,7 @@ STYLE = {
     "axes.prop_cycle": cycler(color=list(COLORS)),
     "figure.dpi": 100,
     "savefig.dpi": 200,
-    "savefig.bbox": "tight",
-    "savefig.pad_inches": 0.03,
+    "savefig.bbox": None,  # the constrained layout already fits the labels
     "svg.fonttype": "none",
     "svg.hashsalt": "jamanalysis",  # reproducible SVG ids
     "mathtext.default": "regular",
@@ -193,7 +192,7 @@ def stress_vs_time(time, stresses: Mapping[str, Sequence[float]], *, target=None
         Two axes (diagonal, off-diagonal) or one for all; new figure if None.
     """
     with style():
-        fig, axs = _axes(ax, 2, height=3.6)
+        fig, axs = _axes(ax, 2, height=3.6, width=WIDTH + 0.6)
         diag = {k: v for k, v in stresses.items() if len(k) >= 2 and k[-1].lower() == k[-2].lower()}
         off = {k: v for k, v in stresses.items() if k not in diag}
         for i, (name, series) in enumerate(diag.items()):
@@ -213,7 +212,8 @@ def stress_vs_time(time, stresses: Mapping[str, Sequence[float]], *, target=None
         for a in {id(a): a for a in axs}.values():
             _mark_times(a, _as_list(t_jam), None)
             if a.get_legend_handles_labels()[0]:
-                a.legend(loc="best", ncols=3)
+                # beside the panel: the curves fill it
+                a.legend(loc="center left", bbox_to_anchor=(1.0, 0.5), handlelength=1.5, borderaxespad=0.3)
         axs[-1].set_xlabel(r"t / $\tau$")
     return fig
 
@@ -286,9 +286,11 @@ def phi_vs_cycles(n_cycle, phi, fits: Mapping[str, object] | None = None, *, bes
         n, f = _finite(n_cycle, phi)
         a.plot(n, f, ls="none", marker="o", mfc="white", color=COLORS[0], label=label or "simulation")
         pos = n[n > 0]
-        if pos.size:
+        if pos.size and pos.max() >= 20 * pos.min():  # decades of cycles: log axis (Fig. 4)
             a.set_xscale("log")
             grid = np.geomspace(pos.min(), pos.max(), 200)
+        elif n.size:
+            grid = np.linspace(n.min(), n.max(), 200)
         else:
             grid = np.linspace(0, 1, 2)
         names = {"kww": "KWW", "log": "log law"}

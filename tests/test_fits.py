@@ -253,3 +253,12 @@ def test_cli_parquet_without_pyarrow_is_clear(tmp_path, capsys, monkeypatch):
     assert main(["fit", str(tmp_path / "phi.parquet"), "--x", "a", "--y", "b"]) == 2
     err = capsys.readouterr().err
     assert "pyarrow" in err and err.count("\n") == 1
+
+
+def test_cli_refuses_to_overwrite_table(tmp_path, capsys):
+    table = _write_csv(tmp_path / "phi.csv", *_kww_data(0))
+    before = table.read_text()
+    assert main(["fit", str(table), "--x", "N_cycle", "--y", "phi", "--json", str(table)]) == 2
+    assert "refusing to overwrite" in capsys.readouterr().err
+    assert table.read_text() == before
+    assert main(["fit", str(table), "--x", "N_cycle", "--y", "phi", "--json", "nodir/out.json"]) == 2
