@@ -30,7 +30,8 @@ import resource, subprocess, sys, time
 t = time.perf_counter()
 r = subprocess.run(sys.argv[1:], stdout=subprocess.DEVNULL)
 dt = time.perf_counter() - t
-print(dt, resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss, r.returncode)
+ru = resource.getrusage(resource.RUSAGE_CHILDREN)
+print(dt, ru.ru_maxrss, r.returncode, ru.ru_utime + ru.ru_stime)
 """
 
 _BASELINE = r"""
@@ -43,13 +44,13 @@ for path in sys.argv[1:]:
 """
 
 
-def measure(argv: list[str]) -> tuple[float, float]:
-    """Wall seconds and peak RSS (MiB) of one fresh process."""
+def measure(argv: list[str]) -> tuple[float, float, float]:
+    """Wall seconds, peak RSS (MiB) and CPU seconds (user + system) of one fresh process."""
     r = subprocess.run([sys.executable, "-c", _MEASURE, *argv], capture_output=True, text=True, check=True)
-    dt, rss_kib, code = r.stdout.split()
+    dt, rss_kib, code, cpu = r.stdout.split()
     if int(code) != 0:
         raise SystemExit(f"command failed: {' '.join(argv)}")
-    return float(dt), int(rss_kib) / 1024.0
+    return float(dt), int(rss_kib) / 1024.0, float(cpu)
 
 
 def best(argv, repeat):
@@ -84,15 +85,18 @@ def main() -> int:
     for name, runs in results.items():
         t = min(r[0] for r in runs)
         m = max(r[1] for r in runs)
-        summary[name] = (t, m)
-        print(f"{name:<48} {t:7.2f} s   peak {m:7.0f} MiB")
+        c = min(r[2] for r in runs)
+        summary[name] = (t, m, c)
+        print(f"{name:<48} wall {t:6.2f} s   cpu {c:6.2f} s   peak {m:6.0f} MiB")
     rec = json.loads(res_json.read_text())
     print(f"packing: N = {rec['n_particles']}, contacts = {rec['n_contacts']}, phi = {rec['phi']}, Z = {rec['Z']}")
     r1 = summary["jamanalyze analyze --contacts"][0] / summary["baseline: pandas parses atoms + contacts"][0]
     r2 = summary["jamanalyze analyze (contacts from positions)"][0] / summary["baseline: pandas parses atoms"][0]
     mem = max(summary["jamanalyze analyze --contacts"][1], summary["jamanalyze analyze (contacts from positions)"][1])
-    print(f"ratio with contacts:    {r1:.2f}x  (target <= 2.0x)")
-    print(f"ratio from positions:   {r2:.2f}x  (target <= 3.0x)")
+    c1 = summary["jamanalyze analyze --contacts"][2] / summary["baseline: pandas parses atoms + contacts"][2]
+    c2 = summary["jamanalyze analyze (contacts from positions)"][2] / summary["baseline: pandas parses atoms"][2]
+    print(f"ratio with contacts:    {r1:.2f}x wall, {c1:.2f}x cpu  (target <= 2.0x)")
+    print(f"ratio from positions:   {r2:.2f}x wall, {c2:.2f}x cpu  (target <= 3.0x)")
     print(f"peak memory:            {mem / 1024:.2f} GiB (target <= 1.5 GiB)")
     return 0
 

@@ -142,6 +142,39 @@ class LineSource:
         """A file-like object that yields exactly the next ``n`` lines."""
         return BlockStream(self, n)
 
+    def rest(self) -> "RestStream":
+        """A file-like object that yields everything up to the end of the file (no line
+        counting: for a frame already known to be the file's last)."""
+        return RestStream(self)
+
+
+class RestStream:
+    """Read-only file-like view of the rest of a :class:`LineSource`."""
+
+    def __init__(self, src: LineSource):
+        self._src = src
+
+    def readable(self) -> bool:
+        return True
+
+    def read(self, size: int = -1) -> bytes:
+        src = self._src
+        if src._pos < len(src._buf):
+            out = src._buf[src._pos:]
+            src._base += len(src._buf)
+            src._buf, src._pos = b"", 0
+            return out
+        if src._eof:
+            return b""
+        try:
+            data = src._f.read(CHUNK if size is None or size < 0 else max(size, 1 << 16))
+        except (OSError, EOFError, zlib.error) as e:
+            raise InputError(src.path, f"truncated or corrupt compressed data ({e})") from None
+        if not data:
+            src._eof = True
+        src._base += len(data)
+        return data
+
 
 class BlockStream:
     """Read-only file-like view of the next ``n`` lines of a :class:`LineSource`.

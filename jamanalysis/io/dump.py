@@ -52,6 +52,7 @@ class _Header:
     offset: int = 0  # text offset of the frame's first header line
     start_lineno: int = 0  # lines before the frame
     consumed: bool = False
+    to_eof: bool = False  # the frame is known to run to the end of the file
 
 
 def _bad(path, msg, line):
@@ -181,7 +182,7 @@ def _parse_block(src: LineSource, header: _Header, usecols: Sequence[str], int_c
     """Parse the frame's data lines, streamed from ``src``, with pandas' C parser."""
     path = src.path
     dtype = {c: (np.int64 if c in int_cols else np.float64) for c in usecols}
-    stream = src.stream(header.n)
+    stream = src.rest() if header.to_eof else src.stream(header.n)
     header.consumed = True
     try:
         with warnings.catch_warnings():
@@ -206,7 +207,7 @@ def _parse_block(src: LineSource, header: _Header, usecols: Sequence[str], int_c
         if "int64" in msg or "integer" in msg.lower() or "safely" in msg or "cast" in msg:
             msg = "an integer column (id, type or image flag) holds a non-integer value"
         raise InputError(path, f"malformed data ({msg[:80]})", where) from None
-    got = stream.drain()
+    got = header.n if header.to_eof else stream.drain()
     if got != header.n:
         raise InputError(path, f"file ends inside a frame: expected {header.n} data lines, found {got}", where)
     if df is None or len(df) != header.n:
@@ -265,6 +266,7 @@ class _FrameFile:
                 k, offset, lineno = marks[want]
                 src.seek(offset, lineno)
                 header = _read_header(src, self.data_item)
+                header.to_eof = k == marks[-1][0]  # checked by the first pass: nothing follows
                 yield k, header, src
                 return
             for k, header in self._headers(src):
