@@ -41,16 +41,18 @@ def check_output_path(path: str | os.PathLike, protect=()) -> Path:
     return p
 
 
-def atomic_write_text(path: str | os.PathLike, text: str, protect=()) -> None:
-    """Write ``text`` to ``path`` through a temporary file in the same directory and a
-    rename, so that a reader never sees a partial file and a failure leaves any previous
-    file intact. Refuses to overwrite any of the ``protect`` paths (the inputs)."""
+def atomic_write(path: str | os.PathLike, write, mode: str = "wb", protect=()) -> Path:
+    """Write a file through a temporary file in the same directory and a rename, so that a
+    reader never sees a partial file and a failure leaves any previous file intact.
+    ``write`` receives the open temporary file. Refuses to overwrite any of the ``protect``
+    paths (the inputs)."""
     p = check_output_path(path, protect)
     parent = p.parent if str(p.parent) else Path(".")
     fd, tmp = tempfile.mkstemp(prefix=f".{p.name}.", suffix=".tmp", dir=parent)
     try:
-        with os.fdopen(fd, "w", newline="") as f:
-            f.write(text)
+        with os.fdopen(fd, mode, **({} if "b" in mode else {"newline": ""})) as f:
+            write(f)
+        os.chmod(tmp, 0o666 & ~_umask())  # mkstemp makes 0600; results are ordinary files
         os.replace(tmp, p)
     except BaseException:
         try:
@@ -58,6 +60,18 @@ def atomic_write_text(path: str | os.PathLike, text: str, protect=()) -> None:
         except OSError:
             pass
         raise
+    return p
+
+
+def atomic_write_text(path: str | os.PathLike, text: str, protect=()) -> None:
+    """:func:`atomic_write` of a text."""
+    atomic_write(path, lambda f: f.write(text), "w", protect)
+
+
+def _umask() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
 
 
 def dumps_json(obj) -> str:

@@ -15,7 +15,6 @@ Definitions (SPEC §3):
 from __future__ import annotations
 
 import numpy as np
-from scipy.signal import savgol_filter
 
 __all__ = ["jamming_time", "jammed_over_window"]
 
@@ -32,6 +31,8 @@ def jamming_time(time, ke, t_min: float = 0.0, smooth: float | None = None) -> f
     smooth
         Width of the smoothing window in time units (default 5 % of the duration).
     """
+    from scipy.signal import savgol_filter  # here: scipy.signal takes ~1 s to import
+
     t = np.asarray(time, dtype=np.float64)
     k = np.asarray(ke, dtype=np.float64)
     ok = np.isfinite(t) & np.isfinite(k) & (k > 0)

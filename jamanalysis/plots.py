@@ -14,13 +14,14 @@ at t = 0 for particles started at rest).
 from __future__ import annotations
 
 import os
-import tempfile
 from contextlib import contextmanager
 from pathlib import Path
 from typing import Mapping, Sequence
 
 import numpy as np
 from cycler import cycler
+
+from ._util import atomic_write
 
 __all__ = [
     "STYLE", "COLORS", "style", "new_figure", "save",
@@ -369,31 +370,13 @@ def save(fig, stem: str | os.PathLike, formats: Sequence[str] = ("png", "svg")) 
     Returns the paths written.
     """
     stem = Path(stem)
-    parent = stem.parent if str(stem.parent) else Path(".")
     written = []
     with style():
         for fmt in formats:
             out = stem.with_name(stem.name + "." + fmt)
-            fd, tmp = tempfile.mkstemp(prefix=f".{out.name}.", suffix=".tmp", dir=parent)
-            try:
-                with os.fdopen(fd, "wb") as f:
-                    fig.savefig(f, format=fmt, metadata=_metadata(fmt))
-                os.chmod(tmp, 0o666 & ~_umask())
-                os.replace(tmp, out)
-            except BaseException:
-                try:
-                    os.unlink(tmp)
-                except OSError:
-                    pass
-                raise
+            atomic_write(out, lambda f: fig.savefig(f, format=fmt, metadata=_metadata(fmt)))
             written.append(out)
     return written
-
-
-def _umask() -> int:
-    mask = os.umask(0)
-    os.umask(mask)
-    return mask
 
 
 def _metadata(fmt: str) -> dict:

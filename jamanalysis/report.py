@@ -49,7 +49,7 @@ from typing import Callable
 import numpy as np
 
 from . import __version__
-from ._util import clean_json, dumps_json
+from ._util import _umask, clean_json, dumps_json
 from .errors import InputError
 
 __all__ = ["Packing", "collect", "build_report", "write_report", "GENERATOR", "pair_contacts"]
@@ -1096,12 +1096,6 @@ def write_report(inputs: list[str], out: str | os.PathLike, *, mu=None, min_cont
         raise
     progress(f"wrote {out}/report.html ({len(data['figures'])} figures, {len(packings)} packings)")
     return data
-
-
-def _umask() -> int:
-    mask = os.umask(0)
-    os.umask(mask)
-    return mask
 
 
 def stderr_progress(prog: str = "jamanalyze report") -> ProgressFn:

@@ -9,11 +9,9 @@ general triclinic (``abc origin``); boundary flags (``pp``, ``fm``, ...) are kep
 
 from __future__ import annotations
 
-import io
 import os
 import re
 import warnings
-from collections import deque
 from dataclasses import dataclass
 from typing import Iterator, Sequence
 
