@@ -153,7 +153,7 @@ def _analyze_command(args) -> int:
 
 def cmd_demo(args) -> int:
     from .demo import run_demo
-    return run_demo(Path(args.out))
+    return run_demo(Path(args.out), Path(args.runs) if args.runs else None)
 
 
 def _register_optional(sub) -> None:
@@ -196,8 +196,9 @@ def build_parser() -> argparse.ArgumentParser:
     # further commands register themselves here (one line each)
     _register_optional(sub)
 
-    d = sub.add_parser("demo", help="analyse the shipped example packing and write a report")
-    d.add_argument("--out", default="demo-report", help="output directory (default demo-report)")
+    d = sub.add_parser("demo", help="run a small protocol study on LAMMPS and write its report")
+    d.add_argument("--out", default="demo-report", help="report directory (default demo-report)")
+    d.add_argument("--runs", help="directory of the runs (default demo-runs beside the report)")
     d.set_defaults(func=cmd_demo)
     return p
 

@@ -1,62 +1,66 @@
-"""``jamanalyze demo``: analyse the shipped example packing and write a small report.
+"""``jamanalyze demo``: a small protocol study on the pip-installed LAMMPS, and its report.
 
-Writes ``analysis.json`` (the ``analyze`` record), ``particles.csv`` (id, z, rattler),
-``mobilization.csv`` (the histogram) and ``thermo.csv`` (the thermo of every run of the
-example's LAMMPS log) to the output directory, each atomically.
+Runs methods I (compression from dilute) and II (expansion from a dense packing at
+P_0 = 1e-1) at three final pressures with three seeds each (N = 300, μ_s = 0.2, drag 0.1),
+two runs at a time, into ``RUNS/`` (a finished run — one with ``summary.json`` — is not run
+again), then writes the report (HTML, PNG/SVG figures, CSV/JSON) to ``OUT/``.
 """
 
 from __future__ import annotations
 
-import io
 import sys
-import warnings
+import time
+from concurrent.futures import ProcessPoolExecutor, as_completed
 from pathlib import Path
 
-from ._util import atomic_write_text, dumps_json
 from .errors import InputError
 
-EXAMPLE = Path(__file__).resolve().parent.parent / "data" / "example"
+METHODS = ("I", "II")
+PRESSURES = (1e-1, 1e-2, 1e-3)
+SEEDS = (1, 2, 3)
+N, MU, DRAG, P0 = 300, 0.2, 0.1, 1e-1
 
 
-def run_demo(out: Path, example: Path = EXAMPLE) -> int:
-    from .analysis import Packing
-    from .io.thermo import read_log
-    from .pipeline import iter_frames
+def _say(msg: str) -> None:
+    print(f"jamanalyze demo: {msg}", file=sys.stderr, flush=True)
 
-    atoms, contacts, log = example / "atoms.dump", example / "contacts.dump", example / "log.lammps"
-    for p in (atoms, contacts, log):
-        if not p.exists():
-            raise InputError(p, "example file is missing (run from a checkout of the repository)")
-    if out.exists() and not out.is_dir():
-        raise InputError(out, "exists and is not a directory")
-    out.mkdir(parents=True, exist_ok=True)
-    print(f"jamanalyze demo: analysing {atoms.name} + {contacts.name} (mu = 0.2)", file=sys.stderr)
-    frame, c = next(iter_frames(atoms, contacts))
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        p = Packing(mu=0.2).compute(frame, c)
-    rec = p.record
-    atomic_write_text(out / "analysis.json", dumps_json(rec))
-    buf = io.StringIO()
-    buf.write("id,z,rattler\n")
-    for pid, z, r in zip(frame.ids.tolist(), p.z.tolist(), p.rattler.tolist()):
-        buf.write(f"{pid},{z},{int(r)}\n")
-    atomic_write_text(out / "particles.csv", buf.getvalue())
-    if rec["mobilization"] is not None:
-        m = rec["mobilization"]
-        rows = ["xi_lo,xi_hi,p"] + [f"{lo!r},{hi!r},{pp!r}" for lo, hi, pp in zip(m["edges"][:-1], m["edges"][1:], m["p"])]
-        atomic_write_text(out / "mobilization.csv", "\n".join(rows) + "\n")
-    runs = read_log(log)
-    frames = []
-    for r in runs:
-        df = r.data.copy()
-        df.insert(0, "run", r.index)
-        frames.append(df)
-    import pandas as pd
-    atomic_write_text(out / "thermo.csv", pd.concat(frames, ignore_index=True).to_csv(index=False, float_format="%.17g"))
-    from .cli import format_table
-    sys.stdout.write(format_table([rec]))
-    for note in rec["notes"]:
-        print(f"jamanalyze demo: note: {note}", file=sys.stderr)
-    print(f"jamanalyze demo: wrote {', '.join(sorted(q.name for q in out.iterdir()))} to {out}/", file=sys.stderr)
+
+def _run_one(method: str, pressure: float, seed: int, out: str) -> tuple[str, float, dict]:
+    from backends.runner import RunParams, run  # a backend: imported only to run one
+
+    t = time.perf_counter()
+    params = RunParams(backend="lammps", method=method, n=N, mu=MU, pressure=pressure, drag=DRAG,
+                       seed=seed, p0=P0 if method == "II" else None)
+    summary = run(params, out, resume=(Path(out) / "manifest.json").exists(), progress=lambda m: None)
+    return out, time.perf_counter() - t, summary
+
+
+def run_demo(out: Path, runs: Path | None = None, workers: int = 2) -> int:
+    from .report import write_report
+
+    out = Path(out)
+    runs = Path(runs) if runs is not None else out.parent / "demo-runs"
+    if runs.exists() and not runs.is_dir():
+        raise InputError(runs, "exists and is not a directory")
+    runs.mkdir(parents=True, exist_ok=True)
+    jobs = [(m, p, s, str(runs / f"{m}-P{p:.0e}-s{s}")) for m in METHODS for p in PRESSURES for s in SEEDS]
+    todo = [j for j in jobs if not (Path(j[3]) / "summary.json").exists()]
+    _say(f"{len(jobs)} runs (methods {', '.join(METHODS)}; P = {', '.join(f'{p:g}' for p in PRESSURES)}; "
+         f"seeds {', '.join(map(str, SEEDS))}; N = {N}, mu = {MU}) in {runs}/, {len(jobs) - len(todo)} already done")
+    t0 = time.perf_counter()
+    done = len(jobs) - len(todo)
+    if todo:
+        with ProcessPoolExecutor(max_workers=workers) as pool:
+            futures = {pool.submit(_run_one, *j): j for j in todo}
+            for fut in as_completed(futures):
+                m, p, s, d = futures[fut]
+                _, wall, summary = fut.result()
+                done += 1
+                phi = summary.get("phi_all")
+                _say(f"[{done}/{len(jobs)}] method {m} P={p:g} seed {s}: "
+                     f"{'jammed' if summary.get('jammed') else 'NOT jammed'}, phi_all={phi:.4f}, "
+                     f"Z_all={summary.get('Z_all'):.3f} ({wall:.0f} s; {time.perf_counter() - t0:.0f} s so far)")
+    _say(f"writing the report to {out}/")
+    write_report([j[3] for j in jobs], out, mu=MU, progress=_say)
+    _say(f"done in {time.perf_counter() - t0:.0f} s: open {out}/report.html")
     return 0
