@@ -15,8 +15,6 @@ this Python, else ``lmp`` on PATH.
 from __future__ import annotations
 
 import argparse
-import os
-import shutil
 import subprocess
 import sys
 import time
@@ -29,16 +27,15 @@ FILES = ("atoms.dump", "contacts.dump")
 
 
 def find_lmp() -> list[str]:
-    env = os.environ.get("LAMMPS_COMMAND")
-    if env:
-        return env.split()
-    beside = Path(sys.executable).parent / "lmp"
-    if beside.exists():
-        return [str(beside)]
-    found = shutil.which("lmp")
-    if found:
-        return [found]
-    sys.exit("LAMMPS not found: install the lammps wheel or set LAMMPS_COMMAND")
+    """LAMMPS as the project's LAMMPS backend finds it (``$LAMMPS_COMMAND``, the wheel's
+    ``lmp`` beside this Python, or ``lmp`` on PATH)."""
+    sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+    from backends.lammps import LammpsProfile
+
+    cmd = LammpsProfile().lmp()
+    if cmd is None:
+        sys.exit("LAMMPS not found: install the lammps wheel or set LAMMPS_COMMAND")
+    return cmd
 
 
 def header_count(path: Path) -> int:

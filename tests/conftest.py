@@ -4,8 +4,6 @@ and engine fixtures that skip on a laptop and fail in CI (``CI=true``)."""
 from __future__ import annotations
 
 import os
-import shutil
-import sys
 from pathlib import Path
 
 import pytest
@@ -25,15 +23,10 @@ def missing_engine(what: str) -> None:
 
 
 def find_lmp() -> list[str] | None:
-    """The argv prefix that runs LAMMPS: $LAMMPS_COMMAND, else ``lmp`` beside this Python."""
-    env = os.environ.get("LAMMPS_COMMAND")
-    if env:
-        return env.split()
-    here = Path(sys.executable).parent / "lmp"
-    if here.exists():
-        return [str(here)]
-    found = shutil.which("lmp")
-    return [found] if found else None
+    """The argv prefix that runs LAMMPS, found as the LAMMPS backend finds it."""
+    from backends.lammps import LammpsProfile
+
+    return LammpsProfile().lmp()
 
 
 @pytest.fixture(autouse=True)
