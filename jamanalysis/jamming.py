@@ -31,8 +31,6 @@ def jamming_time(time, ke, t_min: float = 0.0, smooth: float | None = None) -> f
     smooth
         Width of the smoothing window in time units (default 5 % of the duration).
     """
-    from scipy.signal import savgol_filter  # here: scipy.signal takes ~1 s to import
-
     t = np.asarray(time, dtype=np.float64)
     k = np.asarray(ke, dtype=np.float64)
     ok = np.isfinite(t) & np.isfinite(k) & (k > 0)
@@ -54,7 +52,7 @@ def jamming_time(time, ke, t_min: float = 0.0, smooth: float | None = None) -> f
         win = grid.size if grid.size % 2 else grid.size - 1
     if win < 5:
         return float("nan")
-    dy = savgol_filter(y, win, 3, deriv=1, delta=dt, mode="interp")
+    dy = savgol_derivative(y, win, 3, dt)
     sel = np.flatnonzero(grid > t_min)
     if sel.size < 3:
         return float("nan")
@@ -67,6 +65,34 @@ def jamming_time(time, ke, t_min: float = 0.0, smooth: float | None = None) -> f
         if den > 0:
             return float(grid[i] + 0.5 * dt * (a - c) / den)
     return float(grid[i])
+
+
+def savgol_derivative(y: np.ndarray, window: int, order: int, delta: float) -> np.ndarray:
+    """First derivative by Savitzky–Golay smoothing (least-squares polynomial of ``order``
+    over a centred ``window`` of samples; at the ends, the polynomial of the first/last
+    window evaluated off-centre).
+
+    The same filter as ``scipy.signal.savgol_filter(y, window, order, deriv=1,
+    delta=delta, mode="interp")`` (checked in the tests); written here because importing
+    ``scipy.signal`` costs about 0.8 s, paid by every ``jamanalyze run`` stage check.
+    """
+    y = np.asarray(y, dtype=np.float64)
+    half = window // 2
+    x = np.arange(-half, half + 1, dtype=np.float64)
+    proj = np.linalg.pinv(np.vander(x, order + 1, increasing=True))  # window -> poly coefficients
+    out = np.empty_like(y)
+    # interior: correlation with the derivative row (coefficient of x^1)
+    out[half:y.size - half] = np.correlate(y, proj[1], mode="valid") / delta
+    # ends: derivative of the fitted polynomial at the off-centre points
+    powers = np.arange(1, order + 1)
+    for sl, xs in ((slice(0, window), x[:half]), (slice(y.size - window, y.size), x[half + 1:])):
+        c = proj @ y[sl]
+        d = (c[1:] * powers) @ np.power.outer(xs, powers - 1).T
+        if sl.start == 0:
+            out[:half] = d / delta
+        else:
+            out[y.size - half:] = d / delta
+    return out
 
 
 def jammed_over_window(time, stresses: dict, targets: dict, ke_norm, *, pressure: float,

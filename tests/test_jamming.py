@@ -40,3 +40,16 @@ def test_jammed_needs_the_whole_window():
     p2[-1] = 1.1e-3  # crossing at the last sample: not jammed
     ok, since = jammed_over_window(t, {"pxx": p2}, {"pxx": 1e-3}, ke, pressure=1e-3, window=10.0)
     assert not ok and np.isnan(since)
+
+
+@pytest.mark.parametrize("window,order", [(7, 3), (21, 3), (11, 2)])
+def test_savgol_derivative_equals_scipy(window, order):
+    from scipy.signal import savgol_filter
+
+    from jamanalysis.jamming import savgol_derivative
+
+    rng = np.random.default_rng(0)
+    y = np.cumsum(rng.normal(size=200))
+    ours = savgol_derivative(y, window, order, 0.5)
+    ref = savgol_filter(y, window, order, deriv=1, delta=0.5, mode="interp")
+    np.testing.assert_allclose(ours, ref, rtol=1e-9, atol=1e-9)
