@@ -11,6 +11,7 @@ from pathlib import Path
 import numpy as np
 
 from . import __version__
+from ._args import integer, number
 from ._util import atomic_write_text, check_output_path, dumps_json, tune_allocator
 from .errors import BackendError, InputError
 
@@ -34,28 +35,6 @@ def _contact_columns(text: str | None) -> dict | None:
             raise InputError("--contact-columns", f"expected ROLE=COLUMN[,ROLE=COLUMN...], got {part!r}")
         out[role.strip()] = name.strip()
     return out
-
-
-def _nonneg_float(name):
-    def conv(text):
-        try:
-            v = float(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"{name} must be a number, not {text!r}") from None
-        if not v >= 0 or v == float("inf"):
-            raise argparse.ArgumentTypeError(f"{name} must be a finite non-negative number, not {text!r}")
-        return v
-    return conv
-
-
-def _nonneg_int(text):
-    try:
-        v = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"must be a non-negative integer, not {text!r}") from None
-    if v < 0:
-        raise argparse.ArgumentTypeError(f"must be a non-negative integer, not {text!r}")
-    return v
 
 
 TABLE_FIELDS = (
@@ -185,10 +164,10 @@ def build_parser() -> argparse.ArgumentParser:
                    help="map roles id1,id2,dist,fn,ftx,fty,ftz to the contact dump's column names")
     a.add_argument("--mu", type=float, help="sliding friction coefficient (for mobilization, f_slide and the default z_min)")
     a.add_argument("--frame", default="last", help="last (default), all, or a frame index (negative from the end)")
-    a.add_argument("--min-contacts", type=_nonneg_int, metavar="K", help="z_min of the rattler rule (default 4 if mu > 0.01 else 6)")
-    a.add_argument("--slide-tol", type=_nonneg_float("--slide-tol"), default=0.01, metavar="T",
+    a.add_argument("--min-contacts", type=integer("--min-contacts"), metavar="K", help="z_min of the rattler rule (default 4 if mu > 0.01 else 6)")
+    a.add_argument("--slide-tol", type=number("--slide-tol"), default=0.01, metavar="T",
                    help="f_slide counts contacts with F_s/(mu F_n) >= 1 - T (default 0.01)")
-    a.add_argument("--radius", type=_nonneg_float("--radius"), help="radius for dumps without a radius/diameter column")
+    a.add_argument("--radius", type=number("--radius"), help="radius for dumps without a radius/diameter column")
     a.add_argument("--json", metavar="OUT", help="write JSON to OUT ('-' for stdout)")
     a.add_argument("--per-particle", metavar="OUT.csv", help="write id,z,rattler per particle")
     a.set_defaults(func=cmd_analyze)

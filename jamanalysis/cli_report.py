@@ -2,22 +2,11 @@
 
 from __future__ import annotations
 
-import argparse
 import sys
 
+from ._args import integer, number
+
 PROG = "jamanalyze"
-
-
-def _float(name, lo=0.0):
-    def conv(text):
-        try:
-            v = float(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"{name} must be a number, not {text!r}") from None
-        if not (v >= lo) or v == float("inf"):
-            raise argparse.ArgumentTypeError(f"{name} must be a finite number >= {lo:g}, not {text!r}")
-        return v
-    return conv
 
 
 def cmd_report(args) -> int:
@@ -34,16 +23,6 @@ def cmd_report(args) -> int:
     return 0
 
 
-def _nonneg_int(text):
-    try:
-        v = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"must be a non-negative integer, not {text!r}") from None
-    if v < 0:
-        raise argparse.ArgumentTypeError(f"must be a non-negative integer, not {text!r}")
-    return v
-
-
 def register(sub) -> None:
     """Add the ``report`` command to the ``jamanalyze`` subparsers."""
     r = sub.add_parser(
@@ -54,9 +33,9 @@ def register(sub) -> None:
         "atoms -> contacts, or give ATOMS:CONTACTS).")
     r.add_argument("inputs", nargs="+", metavar="DIR_OR_DUMP", help="run/sweep directory, atom dump or ATOMS:CONTACTS")
     r.add_argument("-o", "--out", required=True, metavar="OUT", help="output directory (replaced only if it is a previous report)")
-    r.add_argument("--mu", type=_float("--mu"), help="friction coefficient of bare dumps (runs use their manifest's)")
-    r.add_argument("--min-contacts", type=_nonneg_int, metavar="K", help="z_min of the rattler rule")
-    r.add_argument("--slide-tol", type=_float("--slide-tol"), default=0.01, metavar="T", help="f_slide tolerance (default 0.01)")
-    r.add_argument("--pdamp", type=_float("--pdamp"), metavar="T",
+    r.add_argument("--mu", type=number("--mu"), help="friction coefficient of bare dumps (runs use their manifest's)")
+    r.add_argument("--min-contacts", type=integer("--min-contacts"), metavar="K", help="z_min of the rattler rule")
+    r.add_argument("--slide-tol", type=number("--slide-tol"), default=0.01, metavar="T", help="f_slide tolerance (default 0.01)")
+    r.add_argument("--pdamp", type=number("--pdamp"), metavar="T",
                    help="P_damp for t_jam computed from logs when the run does not record it (default: manifest, else 2.25)")
     r.set_defaults(func=cmd_report)

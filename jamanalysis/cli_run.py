@@ -7,42 +7,14 @@ loaded only when the command runs (data flows backends → dumps → jamanalysis
 from __future__ import annotations
 
 import argparse
-import math
 import signal
 import sys
 
+from ._args import integer, number
 from .errors import InputError
 
 BACKENDS = ("lammps", "liggghts", "reference")
 METHODS = ("I", "II", "III", "IV", "V")
-
-
-def _num(name, positive=False, allow_zero=True):
-    def conv(text):
-        try:
-            v = float(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"{name} must be a number, not {text!r}") from None
-        if not math.isfinite(v):
-            raise argparse.ArgumentTypeError(f"{name} must be finite, not {text!r}")
-        if positive and not v > 0:
-            raise argparse.ArgumentTypeError(f"{name} must be positive, not {text!r}")
-        if not allow_zero and v == 0 or v < 0:
-            raise argparse.ArgumentTypeError(f"{name} must be non-negative, not {text!r}")
-        return v
-    return conv
-
-
-def _int(name, minimum):
-    def conv(text):
-        try:
-            v = int(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"{name} must be an integer, not {text!r}") from None
-        if v < minimum:
-            raise argparse.ArgumentTypeError(f"{name} must be >= {minimum}, not {text!r}")
-        return v
-    return conv
 
 
 def _method(text):
@@ -61,46 +33,46 @@ def register(subparsers) -> None:
     r.add_argument("--method", required=True, type=_method, metavar="{I,II,III,IV,V}",
                    help="I: P_f from a dilute state; II: P_0 then P_f; III: II repeated --cycles times; "
                         "IV: P_0 then --steps steps down to P_f; V: P_0 then volume decompression by --dphi")
-    r.add_argument("--n", required=True, type=_int("--n", 2), metavar="N", help="number of particles")
-    r.add_argument("--mu", required=True, type=_num("--mu"), metavar="MU", help="sliding friction coefficient")
-    r.add_argument("--pressure", required=True, type=_num("--pressure", positive=True), metavar="PF",
+    r.add_argument("--n", required=True, type=integer("--n", 2), metavar="N", help="number of particles")
+    r.add_argument("--mu", required=True, type=number("--mu"), metavar="MU", help="sliding friction coefficient")
+    r.add_argument("--pressure", required=True, type=number("--pressure", positive=True), metavar="PF",
                    help="final applied pressure P_f (k_n/d)")
-    r.add_argument("--p0", type=_num("--p0", positive=True), metavar="P0",
+    r.add_argument("--p0", type=number("--p0", positive=True), metavar="P0",
                    help="initial pressure of methods II-V (default 1e-1)")
-    r.add_argument("--cycles", type=_int("--cycles", 1), metavar="K", help="method III: cycles (default 10)")
-    r.add_argument("--steps", type=_int("--steps", 1), metavar="K", help="method IV: pressure steps (default 10)")
-    r.add_argument("--dphi", type=_num("--dphi", positive=True), metavar="D",
+    r.add_argument("--cycles", type=integer("--cycles", 1), metavar="K", help="method III: cycles (default 10)")
+    r.add_argument("--steps", type=integer("--steps", 1), metavar="K", help="method IV: pressure steps (default 10)")
+    r.add_argument("--dphi", type=number("--dphi", positive=True), metavar="D",
                    help="method V: volume-fraction decrement per step (default 0.01)")
-    r.add_argument("--drag", type=_num("--drag"), default=0.0, metavar="F", help="barostat drag f_drag (default 0)")
-    r.add_argument("--pdamp", type=_num("--pdamp", positive=True), default=2.25, metavar="T",
+    r.add_argument("--drag", type=number("--drag"), default=0.0, metavar="F", help="barostat drag f_drag (default 0)")
+    r.add_argument("--pdamp", type=number("--pdamp", positive=True), default=2.25, metavar="T",
                    help="barostat damping time P_damp (default 2.25)")
-    r.add_argument("--dt", type=_num("--dt", positive=True), default=0.02, metavar="T", help="time step (default 0.02)")
-    r.add_argument("--kinetic", type=_num("--kinetic"), default=0.0, metavar="PK",
+    r.add_argument("--dt", type=number("--dt", positive=True), default=0.02, metavar="T", help="time step (default 0.02)")
+    r.add_argument("--kinetic", type=number("--kinetic"), default=0.0, metavar="PK",
                    help="initial kinetic pressure of Gaussian velocities (default 0: at rest)")
     r.add_argument("--stress", choices=("i", "ii", "iii"), default="i",
                    help="applied stress: i diagonal=P, cell tilts (default); ii mean=P; iii rectilinear cell")
-    r.add_argument("--seed", type=_int("--seed", 0), default=12345, metavar="S", help="random seed (default 12345)")
-    r.add_argument("--ranks", type=_int("--ranks", 1), default=1, metavar="K", help="MPI ranks (mpiexec -np K)")
+    r.add_argument("--seed", type=integer("--seed", 0), default=12345, metavar="S", help="random seed (default 12345)")
+    r.add_argument("--ranks", type=integer("--ranks", 1), default=1, metavar="K", help="MPI ranks (mpiexec -np K)")
     r.add_argument("--resume", action="store_true", help="continue DIR's run from its last completed stage")
     r.add_argument("--out", required=True, metavar="DIR", help="output directory")
     g = r.add_argument_group("caps and tolerances")
-    g.add_argument("--max-time", type=_num("--max-time", positive=True), metavar="T",
+    g.add_argument("--max-time", type=number("--max-time", positive=True), metavar="T",
                    help="time cap per stage in tau (default 1e3/P clipped to [2e4, 1e7])")
-    g.add_argument("--p-tol", type=_num("--p-tol", positive=True), default=1e-3, metavar="TOL",
+    g.add_argument("--p-tol", type=number("--p-tol", positive=True), default=1e-3, metavar="TOL",
                    help="relative stress tolerance of the jammed criterion (default 1e-3)")
-    g.add_argument("--ke-tol", type=_num("--ke-tol"), default=1e-8, metavar="TOL",
+    g.add_argument("--ke-tol", type=number("--ke-tol"), default=1e-8, metavar="TOL",
                    help="KE/(N P d^3) threshold of the jammed criterion (default 1e-8)")
-    g.add_argument("--window", type=_num("--window", positive=True), default=20.0, metavar="K",
+    g.add_argument("--window", type=number("--window", positive=True), default=20.0, metavar="K",
                    help="the criterion must hold over K*P_damp (default 20, at least 20)")
-    g.add_argument("--phi0", type=_num("--phi0", positive=True), default=0.05, metavar="PHI",
+    g.add_argument("--phi0", type=number("--phi0", positive=True), default=0.05, metavar="PHI",
                    help="volume fraction of the dilute initial state (default 0.05)")
-    g.add_argument("--polydispersity", type=_num("--polydispersity"), default=0.0, metavar="W",
+    g.add_argument("--polydispersity", type=number("--polydispersity"), default=0.0, metavar="W",
                    help="diameters uniform in [1-W, 1+W] (default 0: monodisperse)")
     g.add_argument("--spacing", choices=("log", "linear"), default="log",
                    help="method IV: pressure steps equal in log P (default) or in P")
-    g.add_argument("--max-volume-steps", type=_int("--max-volume-steps", 1), metavar="K",
+    g.add_argument("--max-volume-steps", type=integer("--max-volume-steps", 1), metavar="K",
                    help="method V: at most K decompression steps (default ceil(0.7/dphi))")
-    g.add_argument("--timeout", type=_num("--timeout", positive=True), metavar="S",
+    g.add_argument("--timeout", type=number("--timeout", positive=True), metavar="S",
                    help="wall-clock limit per stage in seconds (engine killed, exit 3)")
     r.set_defaults(func=cmd_run)
 

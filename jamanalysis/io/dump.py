@@ -275,6 +275,29 @@ class _FrameFile:
             if isinstance(select, int):
                 raise InputError(self.path, f"frame {select} requested but the file has {k + 1} frames")
 
+    def __iter__(self):
+        return self.frames("all")
+
+    def frames(self, select="all"):
+        """Iterate over frames: ``"all"``, ``"last"``, an index (negative from the end), or
+        a set of timesteps. Frames are parsed one at a time, as the iteration reaches them."""
+        select = _check_select(select)
+        for k, header, src in self._select(select):
+            yield self._to_frame(k, header, src)
+
+    def read(self, select="last"):
+        """One frame (default: the last)."""
+        gen = self.frames(select)
+        try:
+            return next(gen)
+        except StopIteration:
+            raise InputError(self.path, f"no frame matches {select!r}") from None
+        finally:
+            gen.close()
+
+    def _to_frame(self, k: int, header: _Header, src: LineSource):
+        raise NotImplementedError
+
     def timesteps(self) -> list[int]:
         """Timesteps of all frames (a fast scan that parses headers only)."""
         with LineSource(self.path) as src:
@@ -311,26 +334,6 @@ class DumpReader(_FrameFile):
         super().__init__(path)
         self.radius = radius
         self.extra = tuple(extra)
-
-    def __iter__(self) -> Iterator[Frame]:
-        return self.frames("all")
-
-    def frames(self, select="all") -> Iterator[Frame]:
-        """Iterate over frames: ``"all"``, ``"last"``, an index (negative from the end),
-        or a set of timesteps."""
-        select = _check_select(select)
-        for k, header, src in self._select(select):
-            yield self._to_frame(k, header, src)
-
-    def read(self, select="last") -> Frame:
-        """One frame (default: the last)."""
-        gen = self.frames(select)
-        try:
-            return next(gen)
-        except StopIteration:
-            raise InputError(self.path, f"no frame matches {select!r}") from None
-        finally:
-            gen.close()
 
     def _to_frame(self, k: int, header: _Header, src: LineSource) -> Frame:
         path = self.path
@@ -441,24 +444,6 @@ class LocalDumpReader(_FrameFile):
         if bad:
             raise InputError(None, f"unknown contact column role '{bad[0]}' (roles: {', '.join(CONTACT_ROLES)})")
         self.columns = columns
-
-    def __iter__(self) -> Iterator[LocalFrame]:
-        return self.frames("all")
-
-    def frames(self, select="all") -> Iterator[LocalFrame]:
-        """Iterate over frames (same selectors as :meth:`DumpReader.frames`)."""
-        select = _check_select(select)
-        for k, header, src in self._select(select):
-            yield self._to_frame(k, header, src)
-
-    def read(self, select="last") -> LocalFrame:
-        gen = self.frames(select)
-        try:
-            return next(gen)
-        except StopIteration:
-            raise InputError(self.path, f"no frame matches {select!r}") from None
-        finally:
-            gen.close()
 
     def role_map(self, header_columns: list[str], where=None) -> dict[str, str]:
         """Resolve roles to column names for a header."""
