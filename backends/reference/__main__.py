@@ -1,0 +1,7 @@
+"""``python -m backends.reference STAGE.json``: run one stage (see :mod:`.stage`)."""
+
+import sys
+
+from .stage import main
+
+sys.exit(main())

@@ -1,0 +1,249 @@
+"""One protocol stage on the reference engine, as a program: ``python -m
+backends.reference STAGE.json`` (the backend launches it as a subprocess).
+
+The stage file (written by :class:`backends.reference.backend.ReferenceBackend`)::
+
+    {"system": {...SystemSpec fields...}, "stage": {...Stage fields...},
+     "previous": "path/to/state.restart" | null, "target_phi": float | null,
+     "threads": int | null, "label": str, "progress_interval": seconds}
+
+What it does, mirroring the LAMMPS backend's stage (``backends/lammps.py``):
+
+* start: the engine-independent initial state of the system (``initial_state``), or the
+  previous stage's state file (particles, cell, tangential history, barostat state);
+* stress stage: ``fix nph/sphere`` semantics for the stress case; volume stage: a LAMMPS
+  ``run 0`` (setup), the affine change of the cell to the target φ_all, fixed cell;
+* thermo every 1 τ (``step time ke press pxx pyy pzz pxy pxz pyz vol``) to ``log.lammps``
+  in LAMMPS's layout, and progress lines on stdout;
+* runs in chunks growing with the stage time (10 % of the elapsed steps, at least a fifth
+  of the window) and applies the stop condition of :mod:`jamanalysis.jamming` after each
+  (the same criterion and chunking as the LAMMPS backend);
+* at the end, the state as at the setup of a LAMMPS ``run 0`` (forces recomputed without
+  advancing the history): ``atoms.dump``, ``contacts.dump`` (LAMMPS formats), the thermo
+  row of that state, ``state.restart`` (an ``.npz`` archive, see
+  :meth:`Engine.save`) and ``result.json`` (the :class:`~backends.base.StageResult`).
+
+Stdout protocol (read by the backend): lines starting ``progress: `` (for the user),
+``ERROR: `` (the engine's own error line), ``done: `` (the result file).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+from . import lmpio
+from .engine import Engine, EngineError
+
+__all__ = ["run_stage", "main", "evaluate", "THERMO_COLUMNS"]
+
+THERMO_COLUMNS = ("step", "time", "ke", "press", "pxx", "pyy", "pzz", "pxy", "pxz", "pyz", "vol")
+_TENSOR = (("xx", "pxx"), ("yy", "pyy"), ("zz", "pzz"), ("xy", "pxy"), ("xz", "pxz"), ("yz", "pyz"))
+
+
+def evaluate(stage, system, s: dict) -> dict:
+    """The stop condition on thermo arrays ``s`` (keys :data:`THERMO_COLUMNS`): the LAMMPS
+    backend's (``LammpsBackend.evaluate``), restated here so that the engine process does
+    not import the LAMMPS backend."""
+    from jamanalysis.jamming import jammed_over_window, jamming_time
+
+    t = s["time"]
+    nd3 = system.n * system.mean_d3
+    out = {"jammed": False, "stable": False, "t_jam": float("nan"), "unstable": False}
+    if t.size < 2:
+        return out
+    W = stage.window_time
+    if stage.kind == "stress":
+        targets = stage.targets()
+        ok, _ = jammed_over_window(t, {k: s[k] for k in targets}, targets,
+                                   s["ke"] / (nd3 * stage.pressure), pressure=stage.pressure,
+                                   p_tol=stage.p_tol, ke_tol=stage.ke_tol, window=W)
+        out["jammed"] = out["stable"] = ok
+    else:
+        p = s["press"]
+        pend = p[-1]
+        pvir = p - 2.0 * s["ke"] / (3.0 * s["vol"])
+        if pend > 0 and pvir[-1] > 0:
+            ok, _ = jammed_over_window(t, {"press": p}, {"press": pend},
+                                       s["ke"] / (nd3 * np.maximum(p, 1e-300)), pressure=pend,
+                                       p_tol=stage.p_tol, ke_tol=stage.ke_tol, window=W)
+            out["jammed"] = out["stable"] = ok
+        elif t[-1] - t[0] >= W and pvir[-1] <= 0:
+            out["unstable"] = True
+    out["t_jam"] = jamming_time(t, s["ke"], t_min=stage.pdamp)
+    return out
+
+
+def _rows_to_table(rows: np.ndarray, dt: float) -> np.ndarray:
+    """Engine thermo rows (step, ke, p6, vol) → LAMMPS columns (with time, press)."""
+    out = np.empty((rows.shape[0], len(THERMO_COLUMNS)))
+    out[:, 0] = rows[:, 0]
+    out[:, 1] = rows[:, 0] * dt
+    out[:, 2] = rows[:, 1]
+    out[:, 3] = (rows[:, 2] + rows[:, 3] + rows[:, 4]) / 3.0
+    out[:, 4:10] = rows[:, 2:8]
+    out[:, 10] = rows[:, 8]
+    return out
+
+
+def make_engine(system, stage, previous, threads):
+    """The engine at the start of a stage: from the initial state or a state file."""
+    from backends.base import initial_state
+
+    common = dict(kn=system.kn, kt=system.kt, gamman=system.gamma_n,
+                  gammat=system.gamma_t, mu=system.mu, dt=system.dt, threads=threads)
+    restore = None
+    if previous is None:
+        st = initial_state(system)
+        L = st.length
+        tri = stage.stress in ("i", "ii")
+        eng = Engine(tag=np.arange(1, system.n + 1), x=st.positions, v=st.velocities,
+                     om=np.zeros((system.n, 3)), radius=0.5 * st.diameters,
+                     mass=lmpio.sphere_mass(st.diameters, system.density),
+                     box=[0.0, 0.0, 0.0, L, L, L, 0.0, 0.0, 0.0], triclinic=tri, **common)
+    else:
+        state = Engine.load_state(previous)
+        eng = Engine.from_state(state, **common)
+        restore = state["barostat"]
+    eng.step = 0  # reset_timestep 0 time 0.0
+    return eng, restore
+
+
+def run_stage(spec: dict, directory: Path, out=sys.stdout) -> dict:
+    """Run one stage (see the module notes); returns the StageResult as a dict."""
+    from backends.base import Stage, StageResult, SystemSpec
+
+    sysd = dict(spec["system"])
+    if sysd.get("diameters") is not None:
+        sysd["diameters"] = tuple(sysd["diameters"])
+    system = SystemSpec(**sysd)
+    stage = Stage(**spec["stage"])
+    previous = spec.get("previous")
+    target_phi = spec.get("target_phi")
+    label = spec.get("label", stage.name)
+    interval = float(spec.get("progress_interval", 2.0))
+    directory = Path(directory)
+    start = time.perf_counter()
+
+    def say(msg):
+        print(f"progress: [{label}] {msg}", file=out, flush=True)
+
+    eng, restore = make_engine(system, stage, previous, spec.get("threads"))
+    every = max(1, int(round(1.0 / system.dt)))
+    log = lmpio.LogWriter(directory / "log.lammps", [
+        "LAMMPS-format log of the jamanalysis reference engine",
+        f"# stage {stage.name!r}: {stage.kind} "
+        + (f"P={stage.pressure!r} case {stage.stress}" if stage.kind == "stress" else f"phi={target_phi!r}"),
+        f"# N={system.n} mu={system.mu!r} dt={system.dt!r} pdamp={stage.pdamp!r} drag={stage.drag!r} "
+        f"threads={eng.nthreads}"])
+    if stage.kind == "stress":
+        eng.set_barostat(stage.stress, stage.pressure, stage.pdamp, stage.drag, restore=restore)
+    else:
+        if target_phi is None:
+            raise EngineError("a volume stage needs target_phi")
+        eng.set_fixed_cell()
+        eng.setup()  # LAMMPS's "run 0 post no" before change_box
+        vol = system.particle_volume / float(target_phi)
+        eng.scale_cell((vol / eng.volume) ** (1.0 / 3.0))
+        log.comment(f"change_box: cell scaled to phi_all = {target_phi!r} (volume {vol!r})")
+    say(f"start: {stage.kind} " + (f"P={stage.pressure:g} case {stage.stress}" if stage.kind == "stress"
+                                   else f"phi={target_phi:.5f}") + f" ({eng.nthreads} threads)")
+    rows = [eng.setup()]
+    log.start_run()
+    log.rows(_rows_to_table(np.asarray(rows), system.dt))
+    window_steps = stage.window_time / system.dt
+    min_chunk = max(every, int(math.ceil(window_steps / 5 / every)) * every)
+    max_chunk = max(min_chunk, 50000 // every * every)
+    cap_steps = int(math.ceil(stage.max_time / system.dt / every)) * every
+    steps = 0
+    run_start = time.perf_counter()
+    last_progress = 0.0
+    verdict = {"jammed": False, "stable": False, "t_jam": float("nan"), "unstable": False}
+    reason = ""
+    while True:
+        n = min(max(min_chunk, int(0.1 * steps) // every * every), max_chunk, cap_steps - steps)
+        new = eng.run(n, every)
+        steps += n
+        if len(new):
+            rows.extend(new)
+            log.rows(_rows_to_table(new, system.dt))
+        table = _rows_to_table(np.asarray(rows), system.dt)
+        s = {name: table[:, k] for k, name in enumerate(THERMO_COLUMNS)}
+        verdict = evaluate(stage, system, s)
+        now = time.perf_counter()
+        if now - last_progress >= interval:
+            last_progress = now
+            r = table[-1]
+            say(f"t={r[1]:.6g} KE={r[2]:.3e} P={r[3]:.4e} phi={system.particle_volume / r[10]:.5f}")
+        tj = verdict["t_jam"]
+        t_now = table[-1, 1]
+        long_enough = not math.isfinite(tj) or t_now >= stage.min_tjam * tj
+        if verdict["jammed"] and long_enough:
+            reason = "jammed" if stage.kind == "stress" else "stable"
+            break
+        if verdict["unstable"]:
+            reason = "no stable packing (no contacts left at fixed volume)"
+            break
+        if steps >= cap_steps:
+            if verdict["jammed"]:
+                reason = f"time cap {stage.max_time:g} reached before {stage.min_tjam:g} t_jam"
+            else:
+                reason = (f"time cap {stage.max_time:g} reached without jamming" if stage.kind == "stress"
+                          else f"time cap {stage.max_time:g} reached without a stable packing")
+            break
+    log.end_run(time.perf_counter() - run_start, steps, system.n, eng.nthreads)
+    # final state, as at the setup of a LAMMPS "run 0"
+    final = eng.setup()
+    last = dict(zip(THERMO_COLUMNS, (float(v) for v in _rows_to_table(final[None, :], system.dt)[0])))
+    log.start_run()
+    log.rows(_rows_to_table(final[None, :], system.dt))
+    log.end_run(0.0, 0, system.n, eng.nthreads)
+    log.close()
+    lmpio.write_atoms_dump(directory / "atoms.dump", eng.step, eng.box, eng.triclinic, eng.tag, eng.radius,
+                           eng.mass, eng.x, eng.v, eng.om)
+    i1, i2, vals = eng.contacts()
+    lmpio.write_contacts_dump(directory / "contacts.dump", eng.step, eng.box, eng.triclinic, i1, i2, vals)
+    eng.save(directory / "state.restart")
+    wall = time.perf_counter() - start
+    tj = verdict["t_jam"]
+    res = StageResult(
+        name=stage.name, status="complete", jammed=bool(verdict["jammed"]), stable=bool(verdict["stable"]),
+        t_jam=tj if math.isfinite(tj) else None, time=last["time"], steps=int(last["step"]),
+        atom_steps=int(last["step"]) * system.n, wall_seconds=wall,
+        min_time_reached=(not math.isfinite(tj)) or last["time"] >= stage.min_tjam * tj,
+        reason=reason, phi_all=system.particle_volume / last["vol"], pressure=last["press"],
+        pressure_tensor={c: last[k] for c, k in _TENSOR}, target_phi=target_phi,
+        files={"atoms": "atoms.dump", "contacts": "contacts.dump", "log": "log.lammps",
+               "input": "stage.json", "state": "state.restart"})
+    say(f"done: {reason}; t={res.time:.6g} steps={res.steps} P={res.pressure:.4e} "
+        f"phi_all={res.phi_all:.5f} t_jam={'-' if res.t_jam is None else f'{res.t_jam:.4g}'} wall={wall:.1f}s")
+    d = res.to_dict()
+    d["engine"] = {"threads": eng.nthreads, "neighbor_builds": eng.nbuild,
+                   "run_seconds": time.perf_counter() - run_start}
+    from jamanalysis._util import atomic_write_text, dumps_json
+
+    atomic_write_text(directory / "result.json", dumps_json(d))
+    print("done: result.json", file=out, flush=True)
+    return d
+
+
+def main(argv=None) -> int:
+    argv = sys.argv[1:] if argv is None else argv
+    if len(argv) != 1:
+        print("usage: python -m backends.reference STAGE.json", file=sys.stderr)
+        return 2
+    path = Path(argv[0])
+    try:
+        spec = json.loads(path.read_text())
+        run_stage(spec, path.parent)
+    except (EngineError, OSError, ValueError, KeyError, TypeError) as e:
+        msg = " ".join(str(e).split())
+        print(f"ERROR: {type(e).__name__}: {msg}", flush=True)
+        return 1
+    return 0

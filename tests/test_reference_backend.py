@@ -1,0 +1,153 @@
+"""The ``reference`` backend behind ``jamanalyze run``: template, profile, every protocol
+(small and fast: N = 100, f_drag = 1), resume, and the error path.
+
+The entry point ``reference = "backends.reference.backend:ReferenceBackend"`` is
+registered here with monkeypatch (the package metadata may not have it yet).
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+
+import backends.base as base
+from backends.base import Stage, SystemSpec, required_capabilities
+from backends.protocols import build_protocol
+from backends.reference.backend import ReferenceBackend, ReferenceProfile, ReferenceTemplate
+from jamanalysis.cli import main
+from jamanalysis.errors import BackendError
+
+FAST = ["--n", "100", "--mu", "0.2", "--drag", "1", "--seed", "7", "--pressure", "1e-2"]
+
+
+class _EP:
+    name = "reference"
+
+    def load(self):
+        return ReferenceBackend
+
+
+@pytest.fixture
+def jam(monkeypatch):
+    real = base._entry_points
+
+    def eps():
+        d = dict(real())
+        d["reference"] = _EP()
+        return d
+
+    monkeypatch.setattr(base, "_entry_points", eps)
+
+    def go(*args):
+        return main(["run", "--backend", "reference", *map(str, args)])
+    return go
+
+
+def test_template_is_pure_json():
+    sysm = SystemSpec(n=50, mu=0.3, seed=2)
+    st = Stage(name="Pf", kind="stress", pressure=1e-3, stress="ii", drag=0.1)
+    d = json.loads(ReferenceTemplate().stage_input(st, sysm, start="data", threads=2))
+    assert d["system"]["n"] == 50 and d["system"]["mu"] == 0.3
+    assert d["stage"]["stress"] == "ii" and d["stage"]["drag"] == 0.1
+    assert d["previous"] is None and d["threads"] == 2
+    vol = Stage(name="dec001", kind="volume", dphi=0.01, pressure=1e-3)
+    with pytest.raises(ValueError):
+        ReferenceTemplate().stage_input(vol, sysm, start="restart", previous="../x/state.restart")
+    with pytest.raises(ValueError):
+        ReferenceTemplate().stage_input(st, sysm, start="restart")
+
+
+def test_profile_and_capabilities():
+    prof = ReferenceProfile()
+    assert prof.is_available()
+    assert prof.command(2)[1:] == ["-m", "backends.reference"]
+    assert "numba" in prof.version()
+    b = ReferenceBackend()
+    for method in ("I", "II", "III", "IV", "V"):
+        for stress in ("i", "ii", "iii"):
+            proto = build_protocol(method, 1e-3, stress=stress)
+            b.check(proto, SystemSpec.with_polydispersity(20, 0.1, 1, mu=0.1, kinetic=1e-3), ranks=2)
+            assert required_capabilities(proto, SystemSpec(n=20, mu=0.1)) <= b.capabilities
+
+
+def _summary(d: Path) -> dict:
+    return json.loads((d / "summary.json").read_text())
+
+
+def _check_run(d: Path, method: str) -> dict:
+    from jamanalysis.analysis import analyze
+    from jamanalysis.pipeline import iter_frames
+
+    man = json.loads((d / "manifest.json").read_text())
+    s = _summary(d)
+    assert man["status"] == "complete"
+    assert man["backend"]["name"] == "reference"
+    assert s["backend"] == "reference" and s["method"] == method
+    assert s["jammed"] is True
+    assert 0.5 < s["phi_all"] < 0.7 and s["Z"] > 3.5
+    frame, contacts = next(iter_frames(d / "final" / "atoms.dump", d / "final" / "contacts.dump"))
+    rec = analyze(frame, contacts, mu=0.2)
+    assert rec["phi"] == pytest.approx(s["phi"])
+    for st in man["stages"]:
+        if st["status"] == "complete":
+            sd = d / st["dir"]
+            assert (sd / "log.lammps").is_file() and (sd / "state.restart").is_file()
+            assert st["atom_steps"] == st["steps"] * 100
+    return s
+
+
+@pytest.mark.parametrize("method,extra", [
+    ("I", []),
+    ("V", ["--p0", "3e-2", "--dphi", "0.02"]),
+    pytest.param("II", ["--p0", "3e-2"], marks=pytest.mark.slow),
+    pytest.param("III", ["--p0", "3e-2", "--cycles", "2"], marks=pytest.mark.slow),
+    pytest.param("IV", ["--p0", "3e-2", "--steps", "2"], marks=pytest.mark.slow),
+])
+def test_run_methods(jam, tmp_path, method, extra):
+    out = tmp_path / "run"
+    assert jam("--method", method, *FAST, *extra, "--out", out) == 0
+    s = _check_run(out, method)
+    if method == "V":
+        assert s["target_reached"] or s["no_stable_packing"]
+    if method == "III":
+        assert len(s["cycles"]) == 2
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("stress", ["ii", "iii"])
+def test_run_stress_cases(jam, tmp_path, stress):
+    out = tmp_path / "run"
+    assert jam("--method", "I", *FAST, "--stress", stress, "--out", out) == 0
+    s = _check_run(out, "I")
+    if stress == "iii":
+        assert s["cell"]["triclinic"] is False
+
+
+def test_resume_reruns_only_the_missing_stage(jam, tmp_path):
+    out = tmp_path / "run"
+    assert jam("--method", "II", *FAST, "--p0", "3e-2", "--out", out) == 0
+    first = _summary(out)
+    man = json.loads((out / "manifest.json").read_text())
+    stage2 = out / man["stages"][1]["dir"]
+    (stage2 / "result.json").unlink()
+    p0_mtime = (out / man["stages"][0]["dir"] / "atoms.dump").stat().st_mtime_ns
+    assert jam("--method", "II", *FAST, "--p0", "3e-2", "--out", out, "--resume") == 0
+    again = _summary(out)
+    assert (out / man["stages"][0]["dir"] / "atoms.dump").stat().st_mtime_ns == p0_mtime
+    # the rerun of stage 2 starts from the same state file: the same packing
+    assert again["phi_all"] == first["phi_all"]
+    assert again["Z"] == first["Z"]
+
+
+def test_engine_error_is_a_backend_error(tmp_path):
+    sysm = SystemSpec(n=30, mu=0.2)
+    bad = tmp_path / "prev" / "state.restart"
+    bad.parent.mkdir()
+    bad.write_bytes(b"not a state file")
+    st = Stage(name="Pf", kind="stress", pressure=1e-2)
+    with pytest.raises(BackendError) as e:
+        ReferenceBackend().run_stage(st, sysm, tmp_path / "s", previous=bad)
+    assert e.value.engine_line.startswith("ERROR:")
+    assert e.value.returncode == 1
