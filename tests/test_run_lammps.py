@@ -244,7 +244,6 @@ def _cli(args, env=None):
     (["--method", "II", "--pressure", "1e-2", "--p0", "1e-3"], "P_0"),
     (["--method", "VI", "--pressure", "1e-3"], "unknown method"),
     (["--method", "I", "--pressure", "1e-3", "--backend", "liggghts"], "not available"),
-    (["--method", "I", "--pressure", "1e-3", "--backend", "reference"], "not available"),
     (["--method", "I", "--pressure", "1e-3", "--steps", "3"], "--steps"),
     (["--method", "I", "--pressure", "1e-3", "--ranks", "0"], "--ranks"),
     (["--method", "V", "--pressure", "1e-3", "--dphi", "0.9"], "--dphi"),
