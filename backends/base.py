@@ -515,3 +515,42 @@ def get_backend(name: str, **options) -> Backend:
         raise BackendUnavailable("--backend", f"backend {name!r} is not available: "
                                  f"{getattr(backend, 'unavailable_reason', 'its engine was not found')}")
     return backend
+
+
+def evaluate_stop(stage: Stage, system: SystemSpec, s: dict) -> dict:
+    """The stop condition of a stage (SPEC §3) on thermo arrays ``s`` (keys ``time ke press
+    pxx pyy pzz pxy pxz pyz vol``; KE total), shared by every backend.
+
+    Stress stage: jammed when the controlled components are within ``p_tol`` of their
+    targets and KE/(N P ⟨d³⟩) < ``ke_tol`` over the last ``window_time``. Volume stage:
+    stable when the pressure holds steady (within ``p_tol``) with small KE over the window;
+    unstable when the contact (virial) pressure has vanished after a whole window.
+    Returns {jammed, stable, t_jam, unstable}.
+    """
+    from jamanalysis.jamming import jammed_over_window, jamming_time
+
+    t = s["time"]
+    nd3 = system.n * system.mean_d3
+    out = {"jammed": False, "stable": False, "t_jam": float("nan"), "unstable": False}
+    if t.size < 2:
+        return out
+    W = stage.window_time
+    if stage.kind == "stress":
+        targets = stage.targets()
+        ok, _ = jammed_over_window(t, {k: s[k] for k in targets}, targets,
+                                   s["ke"] / (nd3 * stage.pressure), pressure=stage.pressure,
+                                   p_tol=stage.p_tol, ke_tol=stage.ke_tol, window=W)
+        out["jammed"] = out["stable"] = ok
+    else:
+        p = s["press"]
+        pend = p[-1]
+        pvir = p - 2.0 * s["ke"] / (3.0 * s["vol"])
+        if pend > 0 and pvir[-1] > 0:
+            ok, _ = jammed_over_window(t, {"press": p}, {"press": pend},
+                                       s["ke"] / (nd3 * np.maximum(p, 1e-300)), pressure=pend,
+                                       p_tol=stage.p_tol, ke_tol=stage.ke_tol, window=W)
+            out["jammed"] = out["stable"] = ok
+        elif t[-1] - t[0] >= W and pvir[-1] <= 0:
+            out["unstable"] = True
+    out["t_jam"] = jamming_time(t, s["ke"], t_min=stage.pdamp)
+    return out

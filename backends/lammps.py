@@ -62,7 +62,7 @@ import numpy as np
 from jamanalysis._util import atomic_write_text, dumps_json
 from jamanalysis.errors import BackendError
 
-from .base import (Backend, InitialState, Profile, Stage, StageResult, SystemSpec, Template,
+from .base import (Backend, InitialState, evaluate_stop, Profile, Stage, StageResult, SystemSpec, Template,
                    initial_state)
 
 __all__ = ["LammpsBackend", "LammpsProfile", "LammpsTemplate", "THERMO_COLUMNS"]
@@ -389,36 +389,8 @@ class LammpsBackend(Backend):
     # ---------------------------------------------------------------- stop condition
     @staticmethod
     def evaluate(stage: Stage, system: SystemSpec, s: dict) -> dict:
-        """Apply the stop condition to thermo arrays ``s`` (see the module notes)."""
-        # imported here (scipy.signal takes ~1 s): run_stage pre-imports it in a thread
-        # while the engine starts, so that this cost overlaps the first chunk
-        from jamanalysis.jamming import jammed_over_window, jamming_time
-
-        t = s["time"]
-        nd3 = system.n * system.mean_d3
-        out = {"jammed": False, "stable": False, "t_jam": float("nan"), "unstable": False}
-        if t.size < 2:
-            return out
-        W = stage.window_time
-        if stage.kind == "stress":
-            targets = stage.targets()
-            ok, _ = jammed_over_window(t, {k: s[k] for k in targets}, targets,
-                                       s["ke"] / (nd3 * stage.pressure), pressure=stage.pressure,
-                                       p_tol=stage.p_tol, ke_tol=stage.ke_tol, window=W)
-            out["jammed"] = out["stable"] = ok
-        else:
-            p = s["press"]
-            pend = p[-1]
-            pvir = p - 2.0 * s["ke"] / (3.0 * s["vol"])
-            if pend > 0 and pvir[-1] > 0:
-                ok, _ = jammed_over_window(t, {"press": p}, {"press": pend},
-                                           s["ke"] / (nd3 * np.maximum(p, 1e-300)), pressure=pend,
-                                           p_tol=stage.p_tol, ke_tol=stage.ke_tol, window=W)
-                out["jammed"] = out["stable"] = ok
-            elif t[-1] - t[0] >= W and pvir[-1] <= 0:
-                out["unstable"] = True
-        out["t_jam"] = jamming_time(t, s["ke"], t_min=stage.pdamp)
-        return out
+        """Apply the stop condition to thermo arrays ``s`` (:func:`backends.base.evaluate_stop`)."""
+        return evaluate_stop(stage, system, s)
 
     # ---------------------------------------------------------------- one stage
     def run_stage(self, stage: Stage, system: SystemSpec, directory: Path, *,

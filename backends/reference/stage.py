@@ -31,7 +31,6 @@ from __future__ import annotations
 
 import json
 import math
-import os
 import sys
 import time
 from pathlib import Path
@@ -48,36 +47,11 @@ _TENSOR = (("xx", "pxx"), ("yy", "pyy"), ("zz", "pzz"), ("xy", "pxy"), ("xz", "p
 
 
 def evaluate(stage, system, s: dict) -> dict:
-    """The stop condition on thermo arrays ``s`` (keys :data:`THERMO_COLUMNS`): the LAMMPS
-    backend's (``LammpsBackend.evaluate``), restated here so that the engine process does
-    not import the LAMMPS backend."""
-    from jamanalysis.jamming import jammed_over_window, jamming_time
+    """The stop condition on thermo arrays ``s`` (keys :data:`THERMO_COLUMNS`), shared with
+    every backend (:func:`backends.base.evaluate_stop`)."""
+    from backends.base import evaluate_stop
 
-    t = s["time"]
-    nd3 = system.n * system.mean_d3
-    out = {"jammed": False, "stable": False, "t_jam": float("nan"), "unstable": False}
-    if t.size < 2:
-        return out
-    W = stage.window_time
-    if stage.kind == "stress":
-        targets = stage.targets()
-        ok, _ = jammed_over_window(t, {k: s[k] for k in targets}, targets,
-                                   s["ke"] / (nd3 * stage.pressure), pressure=stage.pressure,
-                                   p_tol=stage.p_tol, ke_tol=stage.ke_tol, window=W)
-        out["jammed"] = out["stable"] = ok
-    else:
-        p = s["press"]
-        pend = p[-1]
-        pvir = p - 2.0 * s["ke"] / (3.0 * s["vol"])
-        if pend > 0 and pvir[-1] > 0:
-            ok, _ = jammed_over_window(t, {"press": p}, {"press": pend},
-                                       s["ke"] / (nd3 * np.maximum(p, 1e-300)), pressure=pend,
-                                       p_tol=stage.p_tol, ke_tol=stage.ke_tol, window=W)
-            out["jammed"] = out["stable"] = ok
-        elif t[-1] - t[0] >= W and pvir[-1] <= 0:
-            out["unstable"] = True
-    out["t_jam"] = jamming_time(t, s["ke"], t_min=stage.pdamp)
-    return out
+    return evaluate_stop(stage, system, s)
 
 
 def _rows_to_table(rows: np.ndarray, dt: float) -> np.ndarray:
