@@ -68,3 +68,17 @@ def case_bed(lmp, tmp_path_factory):
     from lammps_cases import run_bed
 
     return run_bed(lmp, tmp_path_factory.mktemp("case_bed"))
+
+
+@pytest.fixture
+def jam(lmp, monkeypatch):
+    """``jamanalyze run ARGS...`` in-process with the tests' LAMMPS; returns the exit code."""
+    import shlex
+
+    from jamanalysis.cli import main
+
+    monkeypatch.setenv("LAMMPS_COMMAND", shlex.join(lmp))
+
+    def go(*args):
+        return main(["run", *map(str, args)])
+    return go

@@ -1,7 +1,6 @@
 """`jamanalyze demo` end to end (slow: about two minutes on 2 cores)."""
 
 import csv
-from pathlib import Path
 
 import pytest
 

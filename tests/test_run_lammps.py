@@ -27,16 +27,6 @@ from jamanalysis.io.thermo import read_log
 FAST = ["--n", "100", "--mu", "0.2", "--drag", "1", "--seed", "7"]
 
 
-@pytest.fixture
-def jam(lmp, monkeypatch):
-    """Run ``jamanalyze`` in-process with the test's LAMMPS; returns (rc, stderr)."""
-    monkeypatch.setenv("LAMMPS_COMMAND", shlex.join(lmp))
-
-    def go(*args):
-        return main(["run", *map(str, args)])
-    return go
-
-
 def _load(d):
     d = Path(d)
     return json.loads((d / "manifest.json").read_text()), json.loads((d / "summary.json").read_text())

@@ -9,26 +9,15 @@ steps and more (SPEC §3) and these checks would take hours on a laptop. Minutes
 from __future__ import annotations
 
 import json
-import shlex
 import statistics
 from pathlib import Path
 
 import pytest
 
-from jamanalysis.cli import main
 
 pytestmark = [pytest.mark.slow, pytest.mark.lammps]
 
 BASE = ["--n", "500", "--mu", "0.2", "--drag", "0.1"]
-
-
-@pytest.fixture
-def jam(lmp, monkeypatch):
-    monkeypatch.setenv("LAMMPS_COMMAND", shlex.join(lmp))
-
-    def go(*args):
-        return main(["run", *map(str, args)])
-    return go
 
 
 def _summary(d):
