@@ -554,3 +554,22 @@ def evaluate_stop(stage: Stage, system: SystemSpec, s: dict) -> dict:
             out["unstable"] = True
     out["t_jam"] = jamming_time(t, s["ke"], t_min=stage.pdamp)
     return out
+
+
+def stop_reason(stage: Stage, verdict: dict, t_now: float, steps: int, cap_steps: int) -> str | None:
+    """Why a stage stops now, given :func:`evaluate_stop`'s verdict (None: keep running).
+
+    A jammed (stable) stage stops once it has also run ``min_tjam`` t_jam; a volume stage
+    that lost its contacts stops as unstable; any stage stops at its time cap."""
+    tj = verdict["t_jam"]
+    long_enough = not math.isfinite(tj) or t_now >= stage.min_tjam * tj
+    if verdict["jammed"] and long_enough:
+        return "jammed" if stage.kind == "stress" else "stable"
+    if verdict["unstable"]:
+        return "no stable packing (no contacts left at fixed volume)"
+    if steps >= cap_steps:
+        if verdict["jammed"]:
+            return f"time cap {stage.max_time:g} reached before {stage.min_tjam:g} t_jam"
+        return (f"time cap {stage.max_time:g} reached without jamming" if stage.kind == "stress"
+                else f"time cap {stage.max_time:g} reached without a stable packing")
+    return None

@@ -62,7 +62,7 @@ import numpy as np
 from jamanalysis._util import atomic_write_text, dumps_json
 from jamanalysis.errors import BackendError
 
-from .base import (Backend, InitialState, evaluate_stop, Profile, Stage, StageResult, SystemSpec, Template,
+from .base import (Backend, InitialState, evaluate_stop, stop_reason, Profile, Stage, StageResult, SystemSpec, Template,
                    initial_state)
 
 __all__ = ["LammpsBackend", "LammpsProfile", "LammpsTemplate", "THERMO_COLUMNS"]
@@ -497,21 +497,8 @@ class LammpsBackend(Backend):
                 steps += n
                 wait_for(steps)
                 verdict = self.evaluate(stage, system, series.arrays())
-                tj = verdict["t_jam"]
-                t_now = series.rows[-1][1]
-                long_enough = not math.isfinite(tj) or t_now >= stage.min_tjam * tj
-                if verdict["jammed"] and long_enough:
-                    reason = "jammed" if stage.kind == "stress" else "stable"
-                    break
-                if verdict["unstable"]:
-                    reason = "no stable packing (no contacts left at fixed volume)"
-                    break
-                if steps >= cap_steps:
-                    if verdict["jammed"]:
-                        reason = f"time cap {stage.max_time:g} reached before {stage.min_tjam:g} t_jam"
-                    else:
-                        reason = (f"time cap {stage.max_time:g} reached without jamming" if stage.kind == "stress"
-                                  else f"time cap {stage.max_time:g} reached without a stable packing")
+                reason = stop_reason(stage, verdict, series.rows[-1][1], steps, cap_steps)
+                if reason is not None:
                     break
             final = tpl.final_input()
             marker = "@@jamanalysis-stage-done@@"

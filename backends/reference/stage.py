@@ -155,21 +155,10 @@ def run_stage(spec: dict, directory: Path, out=sys.stdout) -> dict:
             last_progress = now
             r = table[-1]
             say(f"t={r[1]:.6g} KE={r[2]:.3e} P={r[3]:.4e} phi={system.particle_volume / r[10]:.5f}")
-        tj = verdict["t_jam"]
-        t_now = table[-1, 1]
-        long_enough = not math.isfinite(tj) or t_now >= stage.min_tjam * tj
-        if verdict["jammed"] and long_enough:
-            reason = "jammed" if stage.kind == "stress" else "stable"
-            break
-        if verdict["unstable"]:
-            reason = "no stable packing (no contacts left at fixed volume)"
-            break
-        if steps >= cap_steps:
-            if verdict["jammed"]:
-                reason = f"time cap {stage.max_time:g} reached before {stage.min_tjam:g} t_jam"
-            else:
-                reason = (f"time cap {stage.max_time:g} reached without jamming" if stage.kind == "stress"
-                          else f"time cap {stage.max_time:g} reached without a stable packing")
+        from backends.base import stop_reason
+
+        reason = stop_reason(stage, verdict, table[-1, 1], steps, cap_steps)
+        if reason is not None:
             break
     log.end_run(time.perf_counter() - run_start, steps, system.n, eng.nthreads)
     # final state, as at the setup of a LAMMPS "run 0"
