@@ -182,36 +182,37 @@ def initial_state(system: SystemSpec) -> InitialState:
     cell = float(d.max())
     ncell = max(1, int(length // cell))
     size = length / ncell
+    # Plain Python floats: per-particle numpy calls on 3-vectors cost ~10x more here.
     grid: dict[tuple[int, int, int], list[int]] = {}
-    pos = np.empty((n, 3))
-    order = np.argsort(-d, kind="stable")  # big ones first
+    px, py, pz = [0.0] * n, [0.0] * n, [0.0] * n
+    dl = [float(x) for x in d]
+    order = np.argsort(-d, kind="stable").tolist()  # big ones first
+    near = [(a, b, c) for a in (-1, 0, 1) for b in (-1, 0, 1) for c in (-1, 0, 1)]
     for k in order:
+        dk = dl[k]
         for _ in range(10000):
-            p = rng.random(3) * length
-            c = tuple(int(v) for v in np.minimum((p // size).astype(int), ncell - 1))
+            x, y, z = (float(t) * length for t in rng.random(3))
+            cx, cy, cz = min(int(x // size), ncell - 1), min(int(y // size), ncell - 1), min(int(z // size), ncell - 1)
             ok = True
-            for dx in (-1, 0, 1):
-                for dy in (-1, 0, 1):
-                    for dz in (-1, 0, 1):
-                        key = ((c[0] + dx) % ncell, (c[1] + dy) % ncell, (c[2] + dz) % ncell)
-                        for j in grid.get(key, ()):
-                            r = p - pos[j]
-                            r -= length * np.round(r / length)
-                            if r @ r < (0.5 * (d[k] + d[j])) ** 2:
-                                ok = False
-                                break
-                        if not ok:
-                            break
-                    if not ok:
+            for a, b, c in near:
+                for j in grid.get(((cx + a) % ncell, (cy + b) % ncell, (cz + c) % ncell), ()):
+                    rx, ry, rz = x - px[j], y - py[j], z - pz[j]
+                    rx -= length * round(rx / length)
+                    ry -= length * round(ry / length)
+                    rz -= length * round(rz / length)
+                    s2 = 0.5 * (dk + dl[j])
+                    if rx * rx + ry * ry + rz * rz < s2 * s2:
+                        ok = False
                         break
                 if not ok:
                     break
             if ok:
-                pos[k] = p
-                grid.setdefault(c, []).append(int(k))
+                px[k], py[k], pz[k] = x, y, z
+                grid.setdefault((cx, cy, cz), []).append(k)
                 break
         else:  # pragma: no cover - phi0 < 0.3 always succeeds
             raise InputError("--phi0", "could not place the particles without overlap")
+    pos = np.column_stack([px, py, pz])
     m = system.masses()
     v = np.zeros((n, 3))
     if system.kinetic > 0:
@@ -446,6 +447,12 @@ class Backend(ABC):
 
     def version(self) -> str:
         return self.profile.version()
+
+    def known_version(self) -> str | None:
+        """The version if it is known without starting the engine (else ``None``): the
+        runner records it at once and otherwise after the first stage, when
+        :meth:`version` is cheap for engines that print it on start-up."""
+        return getattr(self.profile, "_version", None) or None
 
     def is_available(self) -> bool:
         return self.profile.is_available()

@@ -340,6 +340,14 @@ class _Engine:
         return rc
 
 
+def _prewarm() -> None:
+    for name in ("jamanalysis.jamming", "jamanalysis.pipeline", "jamanalysis.analysis"):
+        try:
+            importlib.import_module(name)
+        except Exception:  # pragma: no cover - the import is retried (and reported) where used
+            return
+
+
 def _parse_row(line: str, ncol: int):
     w = line.split()
     if len(w) != ncol or not w[0].lstrip("-").isdigit():
@@ -426,7 +434,9 @@ class LammpsBackend(Backend):
         last_progress = 0.0
         timeout = self.profile.timeout
         engine = _Engine(argv, directory)
-        threading.Thread(target=importlib.import_module, args=("jamanalysis.jamming",), daemon=True).start()
+        # Modules needed after the engine is started (stop condition) and after it ends
+        # (analysis: pandas, scipy) are imported on another thread while the engine runs.
+        threading.Thread(target=_prewarm, daemon=True).start()
         steps = 0
         verdict = {"jammed": False, "stable": False, "t_jam": float("nan"), "unstable": False}
         reason = ""
@@ -463,6 +473,9 @@ class LammpsBackend(Backend):
                     fail("engine exited")
                 if line:
                     engine.note(line)
+                    if self.profile._version is None and line.startswith("LAMMPS ("):
+                        # the banner names the version: no separate `lmp -h` needed
+                        self.profile._version = line.strip()[len("LAMMPS ("):].rstrip(")")
                     if marker is not None and line.strip() == marker:
                         return
                     row = _parse_row(line, len(THERMO_COLUMNS))

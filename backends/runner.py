@@ -162,10 +162,19 @@ def _new_manifest(params: RunParams, backend: Backend, system: SystemSpec, proto
                        "atom_steps": None, "wall_seconds": None})
     return {"format": MANIFEST_FORMAT, "created": _now(), "updated": _now(), "status": "running",
             "parameters": params.to_dict(), "command": None,
-            "backend": {"name": backend.name, "version": backend.version(), "ranks": int(params.ranks),
+            "backend": {"name": backend.name, "version": backend.known_version(), "ranks": int(params.ranks),
                         "command": backend.profile.command(int(params.ranks))},
             "system": system.to_dict(), "protocol": protocol.to_dict(), "stages": stages,
             "stop_reason": None, "error": None}
+
+
+def _record_version(manifest: "_Manifest", backend: Backend) -> None:
+    """Fill in the engine version once it is known (LAMMPS prints it when it starts)."""
+    if manifest.data["backend"].get("version") is None:
+        try:
+            manifest.data["backend"]["version"] = backend.version()
+        except Exception:  # pragma: no cover - a version query never fails a run
+            manifest.data["backend"]["version"] = "unknown"
 
 
 def run(params: RunParams, out: str | os.PathLike, *, resume: bool = False, progress=_say,
@@ -241,6 +250,7 @@ def run(params: RunParams, out: str | os.PathLike, *, resume: bool = False, prog
                 res = backend.run_stage(stage, system, d, previous=previous, target_phi=target_phi,
                                         ranks=int(params.ranks), progress=progress, label=label)
             except BackendError as e:
+                _record_version(manifest, backend)
                 entry.update(status="failed", error=str(e))
                 manifest.data.update(status="failed", error=str(e))
                 manifest.save()
@@ -251,6 +261,7 @@ def run(params: RunParams, out: str | os.PathLike, *, resume: bool = False, prog
                 manifest.save()
                 raise
         results[i] = res
+        _record_version(manifest, backend)
         entry.update(status="complete", jammed=res.jammed, stable=res.stable, t_jam=res.t_jam,
                      steps=res.steps, atom_steps=res.atom_steps, wall_seconds=res.wall_seconds,
                      time=res.time, reason=res.reason, phi_all=res.phi_all, pressure=res.pressure,

@@ -6,6 +6,7 @@
    the engine) with ``lmp`` directly, side by side in the same session. Prints the wall
    times and their ratio (target <= 1.10). The jamanalyze time includes everything: Python
    start-up, the initial state, the stop-condition checks, the final analysis and JSON.
+   The pair is run ``--repeat`` times, alternating, and the medians are compared.
 2. ``--ranks K`` (default 2): the same workload on K MPI ranks, wall-time ratio to 1 rank.
 3. ``--stats-seeds S`` (default 0: skipped): method I jamming runs for S seeds on 1 and on
    K ranks; prints the mean +- std of phi_all and Z_all, which should agree within the
@@ -14,7 +15,7 @@
 
 Usage::
 
-    .venv/bin/python bench/bench_run.py [--n 2000] [--time 400] [--ranks 2] [--stats-seeds 0]
+    .venv/bin/python bench/bench_run.py [--n 2000] [--time 400] [--ranks 2] [--repeat 3] [--stats-seeds 0]
 """
 
 from __future__ import annotations
@@ -86,6 +87,7 @@ def main() -> int:
     ap.add_argument("--time", type=float, default=1000.0, help="stage time in tau (steps = time/0.02)")
     ap.add_argument("--ranks", type=int, default=2)
     ap.add_argument("--stats-seeds", type=int, default=0)
+    ap.add_argument("--repeat", type=int, default=3, help="alternating repeats of the overhead pair")
     ap.add_argument("--keep", help="keep the run directories here")
     a = ap.parse_args()
     base = Path(a.keep) if a.keep else Path(tempfile.mkdtemp(prefix="bench_run_"))
@@ -95,28 +97,44 @@ def main() -> int:
     steps = int(round(a.time / 0.02))
     print(f"workload: method I, N={a.n}, {steps} steps (fixed: --ke-tol 0 --max-time {a.time:g})")
 
-    # 1. overhead
-    t_jam = timed(workload(a.n, a.time, base / "jam"))
-    c_jam = CPU["last"]
+    # 1. overhead: alternate the two commands --repeat times (the engine loop itself varies
+    # by several per cent from one process to the next) and compare medians.
     stage = base / "jam" / "stages" / "00-Pf"
     direct = base / "direct"
-    direct.mkdir()
-    for f in ("in.lammps", "initial.data"):
-        shutil.copy(stage / f, direct / f)
-    t_lmp = timed(lmp() + ["-in", "in.lammps", "-log", "log.lammps", "-echo", "log", "-nocite", "-screen", "none"],
-                  cwd=direct)
-    c_lmp = CPU["last"]
-    m = json.loads((base / "jam" / "manifest.json").read_text())
-    assert m["stages"][0]["steps"] == steps, m["stages"][0]["steps"]
-    same = (direct / "atoms.dump").read_bytes() == (stage / "atoms.dump").read_bytes()
+    t_jams, t_lmps, c_jams, c_lmps, l_jams, l_lmps = [], [], [], [], [], []
+    same = True
+    for rep in range(a.repeat):
+        shutil.rmtree(base / "jam", ignore_errors=True)
+        shutil.rmtree(direct, ignore_errors=True)
+        t_jams.append(timed(workload(a.n, a.time, base / "jam")))
+        c_jams.append(CPU["last"])
+        direct.mkdir()
+        for f in ("in.lammps", "initial.data"):
+            shutil.copy(stage / f, direct / f)
+        t_lmps.append(timed(lmp() + ["-in", "in.lammps", "-log", "log.lammps", "-echo", "log", "-nocite",
+                                     "-screen", "none"], cwd=direct))
+        c_lmps.append(CPU["last"])
+        m = json.loads((base / "jam" / "manifest.json").read_text())
+        assert m["stages"][0]["steps"] == steps, m["stages"][0]["steps"]
+        same = same and (direct / "atoms.dump").read_bytes() == (stage / "atoms.dump").read_bytes()
+        l_jams.append(loop_seconds(stage / "log.lammps"))
+        l_lmps.append(loop_seconds(direct / "log.lammps"))
+        print(f"  repeat {rep + 1}: jamanalyze run {t_jams[-1]:.2f} s, lmp {t_lmps[-1]:.2f} s, "
+              f"ratio {t_jams[-1] / t_lmps[-1]:.3f}")
+    med = statistics.median
+    t_jam, t_lmp = med(t_jams), med(t_lmps)
+    c_jam, c_lmp = med(c_jams), med(c_lmps)
+    l_jam, l_lmp = med(l_jams), med(l_lmps)
+    out_jam = med([t - l for t, l in zip(t_jams, l_jams)])
+    out_lmp = med([t - l for t, l in zip(t_lmps, l_lmps)])
+    print(f"medians over {a.repeat} alternating repeats:")
     print(f"jamanalyze run      : {t_jam:8.2f} s")
-    print(f"lmp -in in.lammps   : {t_lmp:8.2f} s   (same final dump: {same})")
+    print(f"lmp -in in.lammps   : {t_lmp:8.2f} s   (same final dump, every repeat: {same})")
     print(f"overhead ratio      : {t_jam / t_lmp:8.3f}   (target <= 1.10)")
     print(f"CPU seconds         : {c_jam:8.2f} s vs {c_lmp:.2f} s (ratio {c_jam / c_lmp:.3f}; "
-          f"less sensitive than wall time to other load on the machine)")
-    l_jam, l_lmp = loop_seconds(stage / "log.lammps"), loop_seconds(direct / "log.lammps")
+          f"includes work done on the other core while the engine runs)")
     print(f"engine loop time    : {l_jam:8.2f} s driven vs {l_lmp:.2f} s direct (ratio {l_jam / l_lmp:.3f}); "
-          f"outside the engine's runs: {t_jam - l_jam:.2f} s vs {t_lmp - l_lmp:.2f} s")
+          f"outside the engine's runs: {out_jam:.2f} s vs {out_lmp:.2f} s")
 
     # 2. ranks
     if a.ranks > 1:
