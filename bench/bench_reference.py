@@ -14,19 +14,26 @@ ratios measured side by side in one run).
    in a fresh process (reported apart; not in the atom-steps/s figures).
 3. Scaling: cost per atom-step of the reference engine (1 thread) for N = 1e3 … 1e5 on
    dense packings (where a step costs most: a random state scaled to φ = 0.64, relaxed
-   500 steps at fixed cell, then barostatted at the pressure it reached), shorter runs;
-   the spread (max/min) should be within 20 %.
+   500 steps at fixed cell, then barostatted at the pressure it reached for
+   ``--scaling-warmup`` steps). Every N times the same stretch of dynamics,
+   ``--scaling-steps`` steps after the warm-up (the rebuild rate depends on how far the
+   packing is from rest, so unequal stretches would not compare like with like); small N
+   repeat it from the saved state (best kept). LAMMPS runs the same number of steps from
+   the same positions and velocities (its history starts empty). The spread (max/min)
+   should be within 20 %.
 
 Usage::
 
     .venv/bin/python bench/bench_reference.py [--n 2000] [--steps 20000] [--repeat 1]
-        [--sizes 1000,3000,10000,30000,100000] [--skip-lammps] [--skip-scaling]
+        [--sizes 1000,3000,10000,30000,100000] [--scaling-steps 500] [--scaling-warmup 1000]
+        [--skip-lammps] [--skip-scaling]
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import math
 import os
 import re
 import subprocess
@@ -89,6 +96,29 @@ def worker(task: dict) -> dict:
         from backends.reference.lmpio import write_data
 
         write_data(task["data"], eng.box, True, eng.tag, 2 * eng.radius, 6.0 / math.pi, eng.x, eng.v, eng.om)
+    segments = int(task.get("segments", 0))
+    if segments:
+        # the same segment of trajectory timed `segments` times, each from the saved state
+        # (particles, cell, history, barostat): the best is kept
+        from backends.reference.engine import Engine
+
+        state, baro = eng.state(), eng.barostat_state()
+        run = float("inf")
+        b0 = 0
+        for _ in range(segments):
+            e = Engine.from_state(state, threads=int(task["threads"]))
+            e.set_barostat("i", float(eng.pressure), 2.25, 0.0, restore=baro)
+            e.setup()
+            nb = e.nbuild
+            t2 = time.perf_counter()
+            e.run(int(task["steps"]), 50)
+            dt = time.perf_counter() - t2
+            if dt < run:
+                run, b0 = dt, e.nbuild - nb
+        last = e.thermo_row()
+        return {"import": t_import, "setup": t_setup, "run": run, "steps": int(task["steps"]), "n": eng.n,
+                "P_target": float(eng.pressure), "builds": b0, "threads": eng.nthreads,
+                "P": float(last[2:5].mean()), "phi": float(s.particle_volume / e.volume)}
     t2 = time.perf_counter()
     eng.run(int(task["steps"]), 50)
     run = time.perf_counter() - t2
@@ -183,7 +213,11 @@ def main() -> None:
     ap.add_argument("--repeat", type=int, default=1)
     ap.add_argument("--threads", type=int, default=2, help="the parallel pair: K threads vs K ranks")
     ap.add_argument("--sizes", default="1000,3000,10000,30000,100000")
-    ap.add_argument("--scaling-atom-steps", type=float, default=3e7, help="work per size in the scaling runs")
+    ap.add_argument("--scaling-steps", type=int, default=500,
+                    help="steps per timed segment, the same at every N (the same stretch of dynamics)")
+    ap.add_argument("--scaling-warmup", type=int, default=1000, help="barostat steps before the timed segment")
+    ap.add_argument("--scaling-atom-steps", type=float, default=2e7,
+                    help="small N: the segment is repeated (from the saved state) up to this much work")
     ap.add_argument("--skip-lammps", action="store_true")
     ap.add_argument("--skip-scaling", action="store_true")
     ap.add_argument("--skip-compile", action="store_true")
@@ -232,12 +266,14 @@ def main() -> None:
         print("scaling (1 thread / 1 rank, dense packings at phi ~ 0.64, barostat on; best of "
               f"{args.repeat}):")
         costs, lcosts = [], []
+        steps = args.scaling_steps
         for n in sizes:
-            steps = max(200, int(args.scaling_atom_steps / n))
+            segments = max(1, min(50, math.ceil(args.scaling_atom_steps / (n * steps))))
             best = lbest = None
             for _ in range(args.repeat):
                 with tempfile.TemporaryDirectory() as d:
-                    r = run_worker({"n": n, "steps": steps, "seed": 1, "phi0": 0.25, "dense": True, "warmup": 200,
+                    r = run_worker({"n": n, "steps": steps, "seed": 1, "phi0": 0.25, "dense": True,
+                                    "warmup": args.scaling_warmup, "segments": segments,
                                     "data": None if args.skip_lammps else str(Path(d) / "data.in")}, 1)
                     if best is None or r["run"] < best["run"]:
                         best = r
@@ -247,7 +283,8 @@ def main() -> None:
                             lbest = lm
             c = best["run"] / (n * steps) * 1e9
             costs.append(c)
-            line = f"  N={n:>7d} steps={steps:>6d} reference {c:7.1f} ns/atom-step (builds {best['builds']:4d})"
+            line = (f"  N={n:>7d} steps={steps:>6d} x{segments:<3d} reference {c:7.1f} ns/atom-step "
+                    f"(builds {best['builds']:4d})")
             if lbest is not None:
                 lc = lbest["run"] / (n * steps) * 1e9
                 lcosts.append(lc)

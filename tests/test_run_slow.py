@@ -87,3 +87,24 @@ def test_two_ranks_statistically_like_one(jam):
         stats[ranks] = (statistics.mean(phis), statistics.stdev(phis))
     (m1, s1), (m2, s2) = stats[1], stats[2]
     assert abs(m1 - m2) <= 3 * ((s1 ** 2 + s2 ** 2) / 3) ** 0.5 + 2e-3, stats
+
+
+def test_case_i_tilt_is_a_random_walk_that_shrinks_with_n(jam):
+    """Case i: the final cell's angles scatter about 90° without bias, less for larger N,
+    with the off-diagonal stress held (docs/backends.md, bench/case_i_tilt.py)."""
+    dev = {}
+    for n, seeds in ((250, (1, 2, 3, 4)), (2000, (1, 2))):
+        dev[n] = []
+        for seed in seeds:
+            out = f"tilt_{n}_{seed}"
+            assert jam("--method", "I", "--pressure", 1e-2, "--n", n, "--mu", 0.2, "--drag", 0.1,
+                       "--seed", seed, "--out", out) == 0
+            s = _summary(out)
+            assert s["jammed"] is True and s["cell"]["triclinic"] is True
+            _within(s["pressure_tensor"], 1e-2)
+            dev[n] += [a - 90.0 for a in s["cell"]["angles"]]
+    rms = {n: (sum(x * x for x in d) / len(d)) ** 0.5 for n, d in dev.items()}
+    assert rms[2000] < rms[250], rms
+    for d in dev.values():  # no systematic tilt: the mean within 3 standard errors of 0
+        se = (sum(x * x for x in d) / len(d)) ** 0.5 / len(d) ** 0.5
+        assert abs(statistics.mean(d)) < 3 * se, d

@@ -90,7 +90,9 @@ class Engine:
         self.triclinic = bool(triclinic)
         if not self.triclinic and np.any(self.box[6:9] != 0):
             raise EngineError("a rectilinear cell cannot have tilts")
-        self.prm = np.array([kn, kt, gamman, gammat, mu, dt, skin], dtype=np.float64)
+        # the last entry, the largest r_i + r_j, bounds the neighbour-list check (K.affine_delta)
+        self.prm = np.array([kn, kt, gamman, gammat, mu, dt, skin, 2.0 * float(np.max(radius, initial=0.0))],
+                            dtype=np.float64)
         self.dt = float(dt)
         self.skin = float(skin)
         self.nthreads = int(threads) if threads else int(numba.get_num_threads())
@@ -395,7 +397,7 @@ class Engine:
             K.transfer_history(off, nbr, shear, old[0], old[1], old[2], new2old)
         self.off, self.nbr, self.ncode, self.shear = off, nbr, code, shear
         self.xhold = self.x.copy()
-        self.corners_hold = K.box_corners(self.box)
+        self.box_hold = self.box.copy()
         self.bounds = K.thread_bounds(off, self.nthreads)
         self.nbuild += 1
 
@@ -448,7 +450,7 @@ class Engine:
         while left > 0:
             status, done, nrows = K.advance(
                 self.pk, self.ft, self.box, self.bs,
-                self.off, self.nbr, self.ncode, self.shear, self.xhold, self.corners_hold,
+                self.off, self.nbr, self.ncode, self.shear, self.xhold, self.box_hold,
                 self.bounds, self.buf, self.vir_t, self.virial, self.ksph, self.prm,
                 left, self._pending, self.step, int(every), thermo)
             self._pending = False

@@ -108,20 +108,6 @@ def image_shifts(h):
 
 
 @njit(cache=True)
-def box_corners(box):
-    h = box_h(box)
-    c = np.empty((8, 3))
-    for k in range(8):
-        a = k & 1
-        b = (k >> 1) & 1
-        g = (k >> 2) & 1
-        c[k, 0] = h[0] * a + h[5] * b + h[4] * g + box[0]
-        c[k, 1] = h[1] * b + h[3] * g + box[1]
-        c[k, 2] = h[2] * g + box[2]
-    return c
-
-
-@njit(cache=True)
 def perpendicular_widths(h):
     """Distances between opposite faces of the cell."""
     vol = h[0] * h[1] * h[2]
@@ -185,55 +171,29 @@ def wrap_positions(x, box):
 
 # ==================================================================== neighbour lists
 @njit(cache=True)
-def _hilbert3(x, y, z, bits):
-    """Index of cell (x, y, z) along a 3-d Hilbert curve over a 2^bits cube (J. Skilling,
-    "Programming the Hilbert curve", AIP Conf. Proc. 707, 381 (2004): axes to transpose,
-    then the bits interleaved)."""
-    X = np.array([x, y, z], np.int64)
-    M = np.int64(1) << (bits - 1)
-    Q = M
-    while Q > 1:
-        P = Q - 1
-        for i in range(3):
-            if X[i] & Q:
-                X[0] ^= P
-            else:
-                t = (X[0] ^ X[i]) & P
-                X[0] ^= t
-                X[i] ^= t
-        Q >>= 1
-    for i in range(1, 3):
-        X[i] ^= X[i - 1]
-    t = np.int64(0)
-    Q = M
-    while Q > 1:
-        if X[2] & Q:
-            t ^= Q - 1
-        Q >>= 1
-    for i in range(3):
-        X[i] ^= t
-    h = np.int64(0)
-    for b in range(bits - 1, -1, -1):
-        for i in range(3):
-            h = (h << 1) | ((X[i] >> b) & 1)
-    return h
+def _fold(c, n):
+    """Position of layer ``c`` of ``n`` periodic layers in the order 0, n−1, 1, n−2, 2, …:
+    every layer is at most two positions from both of its periodic neighbours (the
+    plain order puts layer n−1, a neighbour of layer 0, n−1 positions away)."""
+    return 2 * c if c <= (n - 1) // 2 else 2 * (n - 1 - c) + 1
 
 
 @njit(cache=True)
 def cell_rank(nc0, nc1, nc2):
-    """Position of each cell (linear index c0 + nc0 (c1 + nc1 c2)) along a Hilbert
-    curve: particles sorted by it have most of their neighbours close in memory."""
+    """Position of each cell (linear index c0 + nc0 (c1 + nc1 c2)) in the particle order:
+    lexicographic (x fastest) over the folded layer positions (:func:`_fold`) of the three
+    periodic dimensions. A particle's partners then sit within two cells, two cell rows
+    or two cell planes of it in memory, in three streams that advance with it — the
+    hardware prefetchers follow them. (A Hilbert curve keeps most partners closer but
+    sends the ones across the periodic faces, ~7 % at N = 1e5, anywhere in memory:
+    11–13 % slower pair loop at N = 1e5, the same at N = 1e3.)"""
     ncell = nc0 * nc1 * nc2
-    bits = 1
-    while (1 << bits) < max(nc0, max(nc1, nc2)):
-        bits += 1
-    code = np.empty(ncell, np.int64)
-    for c in range(ncell):
-        code[c] = _hilbert3(c % nc0, (c // nc0) % nc1, c // (nc0 * nc1), bits)
-    order = np.argsort(code, kind="mergesort")
     rank = np.empty(ncell, np.int64)
-    for k in range(ncell):
-        rank[order[k]] = k
+    for c in range(ncell):
+        r0 = _fold(c % nc0, nc0)
+        r1 = _fold((c // nc0) % nc1, nc1)
+        r2 = _fold(c // (nc0 * nc1), nc2)
+        rank[c] = r0 + nc0 * (r1 + nc1 * r2)
     return rank
 
 
@@ -837,11 +797,12 @@ def remap_box(bs, box, dto):
 
 # ==================================================================== integration
 @njit(parallel=True, cache=True)
-def first_half(pk, ft, xhold, dtf, dtv, fac, od, tri, box0, box1, box2, baro):
+def first_half(pk, ft, xhold, dtf, dtv, fac, od, tri, box0, box1, box2, baro, aff):
     """initial_integrate of fix nph/sphere (``baro``) or nve/sphere, fused per particle:
     nh_v_press, nve_v (v and ω), then positions remapped with the cell by half a step,
     advanced by dt, remapped by the second half. Returns the largest squared
-    displacement from ``xhold``."""
+    non-affine displacement: |x − (F x_hold + t)|², ``aff`` = F (3×3, row-major), t (3)
+    the affine map of the cell since the last neighbour build (see :func:`affine_map`)."""
     n = pk.shape[0]
     dtfrot = dtf / INERTIA
     dthalf = 0.5 * dtv
@@ -907,9 +868,12 @@ def first_half(pk, ft, xhold, dtf, dtv, fac, od, tri, box0, box1, box2, baro):
         pk[i, 0] = x0
         pk[i, 1] = x1
         pk[i, 2] = x2
-        e0 = x0 - xhold[i, 0]
-        e1 = x1 - xhold[i, 1]
-        e2 = x2 - xhold[i, 2]
+        y0 = xhold[i, 0]
+        y1 = xhold[i, 1]
+        y2 = xhold[i, 2]
+        e0 = x0 - (aff[0] * y0 + aff[1] * y1 + aff[2] * y2 + aff[9])
+        e1 = x1 - (aff[3] * y0 + aff[4] * y1 + aff[5] * y2 + aff[10])
+        e2 = x2 - (aff[6] * y0 + aff[7] * y1 + aff[8] * y2 + aff[11])
         maxd = max(maxd, e0 * e0 + e1 * e1 + e2 * e2)
     return maxd
 
@@ -1029,23 +993,43 @@ def press_factors(bs, dt4, fac):
 
 
 @njit(cache=True)
-def rebuild_delta(box, corners_hold, skin):
-    """LAMMPS Neighbor::check_distance with a changing cell: the allowed squared
-    displacement is (½ (skin − d1 − d2))², d1, d2 the two largest corner moves."""
-    c = box_corners(box)
-    d1 = 0.0
-    d2 = 0.0
-    for k in range(8):
-        dx = c[k, 0] - corners_hold[k, 0]
-        dy = c[k, 1] - corners_hold[k, 1]
-        dz = c[k, 2] - corners_hold[k, 2]
-        d = math.sqrt(dx * dx + dy * dy + dz * dz)
-        if d > d1:
-            d2 = d1
-            d1 = d
-        elif d > d2:
-            d2 = d
-    delta = 0.5 * (skin - (d1 + d2))
+def affine_map(box, box_hold, aff):
+    """The affine map x -> F x + t that carries the cell ``box_hold`` (at the last
+    neighbour build) onto ``box``: F = h h_hold⁻¹, t = lo − F lo_hold; written to ``aff``
+    (F row-major, then t). Returns ‖F − I‖ (Frobenius norm)."""
+    h = box_h(box)
+    g = h_inverse(box_h(box_hold))
+    # upper-triangular 3x3 from Voigt [xx yy zz yz xz xy]
+    a00, a11, a22, a12, a02, a01 = h[0], h[1], h[2], h[3], h[4], h[5]
+    b00, b11, b22, b12, b02, b01 = g[0], g[1], g[2], g[3], g[4], g[5]
+    f00 = a00 * b00
+    f01 = a00 * b01 + a01 * b11
+    f02 = a00 * b02 + a01 * b12 + a02 * b22
+    f11 = a11 * b11
+    f12 = a11 * b12 + a12 * b22
+    f22 = a22 * b22
+    aff[0], aff[1], aff[2] = f00, f01, f02
+    aff[3], aff[4], aff[5] = 0.0, f11, f12
+    aff[6], aff[7], aff[8] = 0.0, 0.0, f22
+    aff[9] = box[0] - (f00 * box_hold[0] + f01 * box_hold[1] + f02 * box_hold[2])
+    aff[10] = box[1] - (f11 * box_hold[1] + f12 * box_hold[2])
+    aff[11] = box[2] - f22 * box_hold[2]
+    return math.sqrt((f00 - 1.0) ** 2 + (f11 - 1.0) ** 2 + (f22 - 1.0) ** 2 + f01 * f01 + f02 * f02
+                     + f12 * f12)
+
+
+@njit(cache=True)
+def affine_delta(strain, skin, radsum_max):
+    """Allowed squared non-affine displacement before the half list may miss a contact.
+
+    A pair left out at the last build had |r⁰| ≥ R + skin (R = r_i + r_j); now
+    r = F r⁰ + u_i − u_j, so |r| ≥ σ_min(F) (R + skin) − 2 u_max, and σ_min(F) ≥ 1 − ‖F − I‖.
+    The pair cannot touch while 2 u_max ≤ σ skin − max(0, 1 − σ) R_max. Unlike LAMMPS's
+    check (the cell corners' moves subtracted from the skin, which grow with the cell
+    size), this does not depend on N: the affine part of the motion does not bring
+    particles together."""
+    sig = 1.0 - strain
+    delta = 0.5 * (sig * skin - max(0.0, 1.0 - sig) * radsum_max)
     if delta < 0.0:
         delta = 0.0
     return delta * delta
@@ -1053,7 +1037,7 @@ def rebuild_delta(box, corners_hold, skin):
 
 @njit(cache=True)
 def advance(pk, ft, box, bs, off, nbr, ncode, shear, xhold,
-            corners_hold, bounds, buf, vir_t, virial, ksph, prm, nsteps, pending,
+            box_hold, bounds, buf, vir_t, virial, ksph, prm, nsteps, pending,
             step0, every, thermo):
     """Run up to ``nsteps`` velocity-Verlet steps (LAMMPS Verlet with fix nph/sphere or
     fix nve/sphere). Returns (status, steps done, thermo rows written).
@@ -1062,7 +1046,8 @@ def advance(pk, ft, box, bs, off, nbr, ncode, shear, xhold,
     neighbour list had to be rebuilt; finish that step first. A step whose first half
     moves a particle more than allowed stops with ST_REBUILD before its forces.
 
-    prm = [kn, kt, gamman, gammat, xmu, dt, skin]. ``virial`` and ``ksph`` (the
+    prm = [kn, kt, gamman, gammat, xmu, dt, skin, R_max] (R_max: the largest r_i + r_j);
+    ``box_hold``: the cell at the last neighbour build (see :func:`affine_delta`). ``virial`` and ``ksph`` (the
     temp/sphere kinetic tensor) hold the values of the last force evaluation / final
     half step on entry and on exit. Thermo rows (step, ke, P (6), vol) are written at
     steps that are multiples of ``every``.
@@ -1074,6 +1059,8 @@ def advance(pk, ft, box, bs, off, nbr, ncode, shear, xhold,
     xmu = prm[4]
     dt = prm[5]
     skin = prm[6]
+    radsum_max = prm[7]
+    aff = np.zeros(12)
     dtf = 0.5 * dt
     dthalf = 0.5 * dt
     dt4 = 0.25 * dt
@@ -1110,10 +1097,11 @@ def advance(pk, ft, box, bs, off, nbr, ncode, shear, xhold,
                 if not remap_box(bs, box, dthalf):
                     return ST_TILT, done, nrows
             box2 = box.copy()
-            maxd = first_half(pk, ft, xhold, dtf, dt, fac, od, tri, box0, box1, box2, baro)
+            strain = affine_map(box2, box_hold, aff)
+            maxd = first_half(pk, ft, xhold, dtf, dt, fac, od, tri, box0, box1, box2, baro, aff)
             if not math.isfinite(maxd):
                 return ST_NONFINITE, done, nrows
-            if maxd > rebuild_delta(box, corners_hold, skin):
+            if maxd > affine_delta(strain, skin, radsum_max):
                 return ST_REBUILD, done, nrows
         pending = False
         h = box_h(box)
