@@ -1,9 +1,13 @@
 """(slow) Jammed packings of the reference engine against LAMMPS: method I, N = 1000,
 μ_s = 0.2, P = 1e-2 and 1e-3, 4 seeds, the same stage on both backends; φ and Z (rattlers
 removed) agree within two combined standard deviations over the seeds, and so do φ_all
-and Z_all (all particles). At P = 1e-3 the paper's rattler rule (z_min = 4) cascades on
-these packings of both engines (Z_all ≈ 4.9: ``rattler_cascade``, φ and Z undefined):
-there only φ_all and Z_all are compared, and the cascade must be the same on both.
+and Z_all (all particles). At P = 1e-3 the paper's rattler rule (z_min = 4) often cascades
+on these packings (Z_all ≈ 4.9: ``rattler_cascade``, φ and Z undefined): the number of
+cascading packings must be consistent between the engines (Fisher's exact test), and φ
+and Z are compared only when both engines have at least two packings without one. The
+engines' trajectories part at round-off level early on (their neighbour lists are
+rebuilt at different steps, so forces are summed in different orders), so the packings
+are different samples of the same ensemble, not copies.
 
 f_drag = 1 (the paper's Fig. 7 range; with zero initial kinetic energy drag barely changes
 the packing): without drag the cell oscillates about the target for ~1e5 steps and more
@@ -56,12 +60,18 @@ def test_method_I_packings_agree_with_lammps(lmp, tmp_path, pressure):
             for k in keys:
                 out[name][k].append(rec[k])
             out[name]["cascade"].append(bool(rec["rattler_cascade"]))
-    assert out["reference"]["cascade"] == out["lammps"]["cascade"]
-    lines = []
-    compare = keys if not any(out["lammps"]["cascade"]) else ("phi_all", "Z_all")
+    from scipy.stats import fisher_exact
+
+    ca, cb = sum(out["reference"]["cascade"]), sum(out["lammps"]["cascade"])
+    k = len(SEEDS)
+    assert fisher_exact([[ca, k - ca], [cb, k - cb]]).pvalue > 0.05, (ca, cb)
+    lines = [f"cascades: reference {ca}/{k}, LAMMPS {cb}/{k}"]
+    compare = ["phi_all", "Z_all"]
+    if k - ca >= 2 and k - cb >= 2:
+        compare += ["phi", "Z"]
     for key in compare:
-        a = np.array(out["reference"][key], dtype=float)
-        b = np.array(out["lammps"][key], dtype=float)
+        a = np.array([v for v in out["reference"][key] if v is not None], dtype=float)
+        b = np.array([v for v in out["lammps"][key] if v is not None], dtype=float)
         sa, sb = a.std(ddof=1), b.std(ddof=1)
         lines.append(f"{key}: reference {a.mean():.5f} ± {sa:.5f}, LAMMPS {b.mean():.5f} ± {sb:.5f}")
         assert abs(a.mean() - b.mean()) <= 2.0 * np.hypot(sa, sb), "; ".join(lines)
