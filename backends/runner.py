@@ -113,15 +113,30 @@ def _stage_dir(out: Path, index: int, name: str) -> Path:
     return out / "stages" / f"{index:02d}-{name}"
 
 
+# The files a stage leaves, by role, when a backend's StageResult does not name them.
+DEFAULT_FILES = {"atoms": "atoms.dump", "contacts": "contacts.dump", "log": "log.lammps",
+                 "input": "in.lammps", "state": "state.restart"}
+
+
+def _files(res: StageResult) -> dict:
+    return {**DEFAULT_FILES, **(res.files or {})}
+
+
 def _complete_on_disk(d: Path) -> bool:
-    return all((d / f).is_file() for f in ("result.json", "atoms.dump", "contacts.dump", "state.restart"))
+    """A completed stage's result.json and the files it names (dumps, state) are there."""
+    try:
+        res = StageResult.from_dict(json.loads((d / "result.json").read_text()))
+    except (OSError, ValueError, TypeError, KeyError):
+        return False
+    f = _files(res)
+    return all((d / f[k]).is_file() for k in ("atoms", "contacts", "state"))
 
 
-def _analyze(directory: Path, mu: float) -> dict:
+def _analyze(directory: Path, mu: float, files: dict) -> dict:
     from jamanalysis.analysis import analyze
     from jamanalysis.pipeline import iter_frames
 
-    frame, contacts = next(iter_frames(directory / "atoms.dump", directory / "contacts.dump"))
+    frame, contacts = next(iter_frames(directory / files["atoms"], directory / files["contacts"]))
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         rec = analyze(frame, contacts, mu=mu)
@@ -234,7 +249,8 @@ def run(params: RunParams, out: str | os.PathLike, *, resume: bool = False, prog
             res = StageResult.from_dict(json.loads((d / "result.json").read_text()))
             progress(f"[{label}] complete already (resumed)")
         else:
-            previous = None if last_done is None else out / manifest.stage(last_done)["dir"] / "state.restart"
+            previous = (None if last_done is None else
+                        out / manifest.stage(last_done)["dir"] / _files(results[last_done])["state"])
             target_phi = None
             if stage.kind == "volume":
                 prev_phi = results[last_done].phi_all if last_done is not None else None
@@ -288,12 +304,13 @@ def run(params: RunParams, out: str | os.PathLike, *, resume: bool = False, prog
         if res is None:
             records.append(None)
             continue
-        records.append(_analyze(out / manifest.stage(i)["dir"], system.mu))
+        records.append(_analyze(out / manifest.stage(i)["dir"], system.mu, _files(res)))
     fdir = out / manifest.stage(final_index)["dir"]
     final_dir = out / "final"
     final_dir.mkdir(exist_ok=True)
-    _copy_atomic(fdir / "atoms.dump", final_dir / "atoms.dump")
-    _copy_atomic(fdir / "contacts.dump", final_dir / "contacts.dump")
+    ffiles = _files(results[final_index])
+    _copy_atomic(fdir / ffiles["atoms"], final_dir / "atoms.dump")
+    _copy_atomic(fdir / ffiles["contacts"], final_dir / "contacts.dump")
     final_rec = dict(records[final_index])
     final_res = results[final_index]
     stages_out = []

@@ -257,9 +257,12 @@ def _stage_log(run: Path, stage: dict | None, name: str | None) -> Path | None:
         if isinstance(files, dict):
             for k, v in files.items():
                 if "log" in str(k).lower() and isinstance(v, str):
-                    q = Path(v) if Path(v).is_absolute() else run / v
-                    if q.is_file():
-                        return q
+                    # names in a manifest's stage record are relative to the stage's dir
+                    sdir = stage.get("dir")
+                    for q in ([Path(v)] if Path(v).is_absolute() else
+                              [run / sdir / v] * isinstance(sdir, str) + [run / v]):
+                        if q.is_file():
+                            return q
         for k in ("log", "log_file", "dir", "directory", "path"):
             v = stage.get(k)
             if isinstance(v, str):
@@ -458,7 +461,8 @@ def _attach_thermo(pk: Packing, run: Path, vparticles, pdamp) -> None:
         if log is not None:
             stage_logs.append((s, log))
     if not stage_logs:
-        logs = sorted(q for q in run.rglob("log.lammps") if "final" not in q.relative_to(run).parts[:1])
+        logs = sorted(q for n in LOG_NAMES for q in run.rglob(n)
+                      if "final" not in q.relative_to(run).parts[:1])
         stage_logs = [({"name": q.parent.name if q.parent != run else "run"}, q) for q in logs]
     if not stage_logs:
         pk.notes.append("no LAMMPS log found: no time series")

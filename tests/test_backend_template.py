@@ -293,3 +293,26 @@ def test_protocol_is_picklable_list_of_stages():
     p = build_protocol("III", 1e-3, cycles=2)
     assert isinstance(p, Protocol) and all(isinstance(s, Stage) for s in p.stages)
     assert pickle.loads(pickle.dumps(list(p.stages))) == list(p.stages)
+
+
+def test_runner_reads_a_stage_by_the_file_names_its_backend_reported(tmp_path):
+    """A completed stage is recognised (for --resume) by the files its StageResult names,
+    not by LAMMPS's names."""
+    import json
+
+    from backends.base import StageResult
+    from backends.runner import _complete_on_disk
+
+    res = StageResult(name="Pf", status="complete", jammed=True, stable=True, t_jam=1.0, time=2.0,
+                      steps=100, atom_steps=1000, wall_seconds=0.1,
+                      files={"atoms": "a.dump", "contacts": "c.dump", "state": "s.npz", "log": "log.txt"})
+    d = tmp_path / "00-Pf"
+    d.mkdir()
+    (d / "result.json").write_text(json.dumps(res.to_dict()))
+    for f in ("a.dump", "c.dump"):
+        (d / f).write_text("x")
+    assert not _complete_on_disk(d)  # the state is missing
+    (d / "s.npz").write_text("x")
+    assert _complete_on_disk(d)
+    (d / "result.json").write_text("{not json")
+    assert not _complete_on_disk(d)
