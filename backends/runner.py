@@ -89,6 +89,13 @@ class RunParams:
     def to_dict(self) -> dict:
         return asdict(self)
 
+    def check(self) -> None:
+        """Raise :class:`InputError` for anything :func:`run` would refuse before it
+        starts an engine (values, protocol, system)."""
+        _check_params(self)
+        self.system()
+        self.protocol()
+
 
 def _now() -> str:
     return _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds")

@@ -139,7 +139,7 @@ def _register_optional(sub) -> None:
     """Commands that live in their own modules: each module has ``register(subparsers)``."""
     import importlib
 
-    for name in ("jamanalysis.cli_run", "jamanalysis.cli_fit", "jamanalysis.cli_report"):
+    for name in ("jamanalysis.cli_run", "jamanalysis.cli_sweep", "jamanalysis.cli_fit", "jamanalysis.cli_report"):
         try:
             mod = importlib.import_module(name)
         except ModuleNotFoundError as e:

@@ -77,8 +77,10 @@ def register(subparsers) -> None:
     r.set_defaults(func=cmd_run)
 
 
-def cmd_run(args) -> int:
-    from backends.runner import RunParams, run  # only here: jamanalysis never imports backends eagerly
+def params_from_args(args):
+    """The :class:`backends.runner.RunParams` of parsed ``run`` arguments (checked: bad
+    combinations raise :class:`InputError`)."""
+    from backends.runner import RunParams  # only here: jamanalysis never imports backends eagerly
 
     params = RunParams(
         backend=args.backend, method=args.method, n=args.n, mu=args.mu, pressure=args.pressure,
@@ -91,6 +93,13 @@ def cmd_run(args) -> int:
         raise InputError("--spacing", f"is only used by method IV, not {args.method}")
     if args.method != "V" and args.max_volume_steps is not None:
         raise InputError("--max-volume-steps", f"is only used by method V, not {args.method}")
+    return params
+
+
+def cmd_run(args) -> int:
+    from backends.runner import run
+
+    params = params_from_args(args)
     # SIGTERM (a batch system, kill) ends the run like Ctrl-C: the engine is killed and the
     # stage marked failed, completed stages stay valid and --resume continues
     def _term(signum, frame):

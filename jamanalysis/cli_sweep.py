@@ -1,0 +1,35 @@
+"""``jamanalyze sweep``: a product of run parameters × seeds (see :mod:`jamanalysis.sweep`)."""
+
+from __future__ import annotations
+
+import sys
+
+from ._args import integer
+
+
+def register(subparsers) -> None:
+    s = subparsers.add_parser(
+        "sweep", help="run a protocol sweep (parameters x seeds) from a TOML file",
+        description="Run every combination of a sweep file's swept options and seeds with "
+                    "`jamanalyze run`, on this machine or on Dask; resumable. Writes "
+                    "DIR/runs/NAME/, DIR/results.csv (+ .parquet), DIR/ensemble.csv, DIR/sweep.json.")
+    s.add_argument("spec", metavar="SPEC.toml", help="sweep file: [run] fixed options, [sweep] lists, [seeds]")
+    s.add_argument("--out", required=True, metavar="DIR", help="sweep directory (rerun to resume)")
+    s.add_argument("--executor", choices=("local", "dask"), default="local",
+                   help="local: processes on this machine (default); dask: Dask distributed")
+    s.add_argument("--workers", type=integer("--workers", 1), default=1, metavar="K",
+                   help="runs at a time (default 1; with --ranks in [run], K x ranks cores)")
+    s.add_argument("--scheduler", metavar="ADDR", help="address of a running Dask scheduler (implies --executor dask)")
+    s.set_defaults(func=cmd_sweep)
+
+
+def cmd_sweep(args) -> int:
+    from .sweep import check_failed, load_sweep, run_sweep
+
+    runs = load_sweep(args.spec)
+    executor = "dask" if args.scheduler else args.executor
+    result = run_sweep(runs, args.out, executor=executor, workers=args.workers, scheduler=args.scheduler,
+                       progress=lambda m: print(f"jamanalyze: {m}", file=sys.stderr, flush=True),
+                       source=str(args.spec))
+    check_failed(result)
+    return 0
