@@ -31,6 +31,7 @@ completed runs and resumes interrupted ones (``jamanalyze run --resume``). At th
 * ``DIR/ensemble.csv``: per combination of swept parameters, ``n_runs`` and
   ``n_jammed`` and the mean and standard deviation over seeds (ddof 1, the paper's
   uncertainty) of each number;
+* ``DIR/cycles.csv`` (method III): one row per run and cycle, for ``jamanalyze fit``;
 * ``DIR/sweep.json``: the expanded list of runs with every option.
 
 Each run is a separate ``jamanalyze run`` process (its own engine, its progress in
@@ -53,7 +54,7 @@ from pathlib import Path
 from ._util import atomic_write, atomic_write_text, dumps_json
 from .errors import BackendError, InputError
 
-__all__ = ["SweepRun", "load_sweep", "run_sweep", "results_table", "ensemble_table"]
+__all__ = ["SweepRun", "load_sweep", "run_sweep", "results_table", "ensemble_table", "cycles_table"]
 
 #: Options a sweep file may not set (the sweep sets them itself).
 _RESERVED = {"out", "resume", "seed"}
@@ -293,8 +294,29 @@ def run_sweep(runs: list[SweepRun], out: str | os.PathLike, *, executor: str = "
     ensemble = ensemble_table(results, list(runs[0].swept) if runs else [])
     _write_table(results, out / "results.csv", parquet=True)
     _write_table(ensemble, out / "ensemble.csv")
-    say(f"[sweep] tables: {out / 'results.csv'}, {out / 'ensemble.csv'}")
-    return {"results": results, "ensemble": ensemble, "failed": sorted(failed)}
+    tables = [out / "results.csv", out / "ensemble.csv"]
+    cycles = cycles_table(runs, out)
+    if cycles is not None:
+        _write_table(cycles, out / "cycles.csv")
+        tables.append(out / "cycles.csv")
+    say(f"[sweep] tables: {', '.join(map(str, tables))}")
+    return {"results": results, "ensemble": ensemble, "cycles": cycles, "failed": sorted(failed)}
+
+
+def cycles_table(runs: list[SweepRun], out: Path):
+    """Method III: one row per run and cycle (``cycle phi phi_all Z jammed`` after the
+    cycle's expansion, from the runs' summaries), or ``None`` when no run has cycles.
+    ``jamanalyze fit DIR/cycles.csv --x cycle --y phi_all`` fits the compaction law."""
+    import pandas as pd
+
+    rows = []
+    for r in runs:
+        s = _read(Path(out) / "runs" / r.name / "summary.json")
+        for c in (s or {}).get("cycles") or []:
+            rows.append({"run": r.name, **r.swept, "seed": r.seed, "cycle": c.get("cycle"),
+                         "phi": c.get("phi"), "phi_all": c.get("phi_all"), "Z": c.get("Z"),
+                         "jammed": c.get("jammed")})
+    return pd.DataFrame(rows) if rows else None
 
 
 def _read(path: Path):

@@ -138,3 +138,14 @@ def test_dask_sweep_and_a_failing_run(lammps_env, capsys):
     assert res.loc["timeout-0.001_seed-1", "status"] == "failed"
     assert res.loc["timeout-600_seed-1", "status"] == "complete"
     assert "timed out" in Path("dk/runs/timeout-0.001_seed-1/run.log").read_text()
+
+
+@pytest.mark.lammps
+def test_method_III_sweep_writes_the_cycles_table(lammps_env):
+    spec = _spec(FAST.replace('"I"', '"III"') + "pressure = 1e-2\np0 = 1e-1\ncycles = 2\n[seeds]\ncount = 2\n")
+    assert main(["sweep", spec, "--out", "c3", "--workers", "2"]) == 0
+    cyc = pd.read_csv("c3/cycles.csv")
+    assert len(cyc) == 4 and sorted(set(cyc["cycle"])) == [1, 2]
+    for name, s in _summaries("c3").items():
+        mine = cyc[cyc["run"] == name].sort_values("cycle")
+        assert mine["phi_all"].tolist() == pytest.approx([c["phi_all"] for c in s["cycles"]], rel=1e-12)
