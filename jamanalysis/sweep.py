@@ -47,6 +47,7 @@ import math
 import os
 import subprocess
 import sys
+import threading
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -203,10 +204,28 @@ def _state(d: Path) -> str:
     return "complete" if status == "complete" and (d / "summary.json").is_file() else "partial"
 
 
+def _last_progress(log: Path) -> str:
+    """The latest progress line of a run's log ("I stage 1/1 Pf t=… KE=… P=… phi=…")."""
+    try:
+        with open(log, "rb") as f:
+            f.seek(0, os.SEEK_END)
+            f.seek(max(0, f.tell() - 4096))
+            tail = f.read().decode(errors="replace").splitlines()
+    except OSError:
+        return "starting"
+    for line in reversed(tail):
+        if line.startswith("jamanalyze: ["):
+            return line[len("jamanalyze: ["):].replace("]", "", 1).strip()
+    return "starting"
+
+
 def run_sweep(runs: list[SweepRun], out: str | os.PathLike, *, executor: str = "local", workers: int = 1,
-              scheduler: str | None = None, progress=None, source: str | None = None) -> dict:
+              scheduler: str | None = None, progress=None, source: str | None = None,
+              progress_interval: float = 60.0) -> dict:
     """Run (or resume) every run into ``out/runs/NAME``; write the tables. Returns
-    ``{"results": DataFrame, "ensemble": DataFrame, "failed": [names]}``."""
+    ``{"results": DataFrame, "ensemble": DataFrame, "cycles": DataFrame | None,
+    "failed": [names]}``. Every ``progress_interval`` seconds the runs in progress are
+    named with their latest progress line."""
     say = progress or (lambda m: None)
     out = Path(out)
     if out.exists() and not out.is_dir():
@@ -241,10 +260,29 @@ def run_sweep(runs: list[SweepRun], out: str | os.PathLike, *, executor: str = "
     if total:
         say(f"[sweep] {total} of {len(runs)} run(s) to do, {workers} at a time ({executor})")
     done = 0
+    over: set[str] = set()
+    stop = threading.Event()
+    t_start = time.time()
+
+    def heartbeat():
+        while not stop.wait(progress_interval):
+            active = []
+            for r, _, d in todo:
+                log = d / "run.log"
+                try:
+                    fresh = log.stat().st_mtime >= t_start - 1
+                except OSError:
+                    continue
+                if r.name not in over and fresh:
+                    active.append(f"{r.name} ({_last_progress(log)})")
+            if active:
+                say(f"[sweep] {done}/{total} done; running: " + "; ".join(active[:4])
+                    + (f"; and {len(active) - 4} more" if len(active) > 4 else ""))
 
     def finished(r, res):
         nonlocal done
         done += 1
+        over.add(r.name)
         if res["rc"] != 0:
             failed[r.name] = res["error"]
             say(f"[sweep {done}/{total}] {r.name}: FAILED ({res['error']})")
@@ -254,41 +292,13 @@ def run_sweep(runs: list[SweepRun], out: str | os.PathLike, *, executor: str = "
         say(f"[sweep {done}/{total}] {r.name}: jammed={s.get('jammed')} "
             f"phi_all={'-' if phi is None else format(phi, '.5f')} ({res['wall']:.1f} s)")
 
-    if todo and executor == "local":
-        from concurrent.futures import ThreadPoolExecutor, as_completed
-
-        # threads suffice: each run is its own process
-        with ThreadPoolExecutor(max_workers=workers) as pool:
-            futs = {pool.submit(run_one, argv, str(d)): r for r, argv, d in todo}
-            for f in as_completed(futs):
-                finished(futs[f], f.result())
-    elif todo and executor == "dask":
-        try:
-            from dask.distributed import Client, LocalCluster, as_completed
-        except ImportError:
-            raise InputError("--executor", "dask needs dask[distributed] (pip install 'jamanalysis[sweep]')") from None
-        cluster = None
-        try:
-            if scheduler:
-                client = Client(scheduler, timeout="30s")
-            else:
-                # one worker process, `workers` threads: each task only waits on its run's process
-                cluster = LocalCluster(n_workers=1, threads_per_worker=workers, processes=False,
-                                       dashboard_address=None)
-                client = Client(cluster)
-        except (OSError, TimeoutError, ValueError) as e:
-            raise InputError("--scheduler", f"cannot reach the Dask scheduler {scheduler!r}: {e}") from None
-        try:
-            futs = {client.submit(run_one, argv, str(d.resolve()), key=f"jamanalysis-{r.name}", pure=False): r
-                    for r, argv, d in todo}
-            for f in as_completed(list(futs)):
-                finished(futs[f], f.result())
-        finally:
-            client.close()
-            if cluster is not None:
-                cluster.close()
-    elif todo:
-        raise InputError("--executor", f"must be local or dask, not {executor!r}")
+    beat = threading.Thread(target=heartbeat, daemon=True)
+    if todo:
+        beat.start()
+    try:
+        _execute(todo, executor, workers, scheduler, finished)
+    finally:
+        stop.set()
 
     results = results_table(runs, out)
     ensemble = ensemble_table(results, list(runs[0].swept) if runs else [])
@@ -317,6 +327,48 @@ def cycles_table(runs: list[SweepRun], out: Path):
                          "phi": c.get("phi"), "phi_all": c.get("phi_all"), "Z": c.get("Z"),
                          "jammed": c.get("jammed")})
     return pd.DataFrame(rows) if rows else None
+
+
+def _execute(todo, executor: str, workers: int, scheduler: str | None, finished) -> None:
+    """Run ``todo`` = [(SweepRun, argv, directory)], calling ``finished(run, result)`` as
+    each ends."""
+    if not todo:
+        return
+    if executor == "local":
+        from concurrent.futures import ThreadPoolExecutor, as_completed
+
+        # threads suffice: each run is its own process
+        with ThreadPoolExecutor(max_workers=workers) as pool:
+            futs = {pool.submit(run_one, argv, str(d)): r for r, argv, d in todo}
+            for f in as_completed(futs):
+                finished(futs[f], f.result())
+    elif executor == "dask":
+        try:
+            from dask.distributed import Client, LocalCluster, as_completed
+        except ImportError:
+            raise InputError("--executor", "dask needs dask[distributed] (pip install 'jamanalysis[sweep]')") from None
+        cluster = None
+        try:
+            if scheduler:
+                client = Client(scheduler, timeout="30s")
+            else:
+                # one worker process, `workers` threads: each task only waits on its run's process
+                cluster = LocalCluster(n_workers=1, threads_per_worker=workers, processes=False,
+                                       dashboard_address=None)
+                client = Client(cluster)
+        except (OSError, TimeoutError, ValueError) as e:
+            raise InputError("--scheduler", f"cannot reach the Dask scheduler {scheduler!r}: {e}") from None
+        try:
+            futs = {client.submit(run_one, argv, str(d.resolve()), key=f"jamanalysis-{r.name}", pure=False): r
+                    for r, argv, d in todo}
+            for f in as_completed(list(futs)):
+                finished(futs[f], f.result())
+        finally:
+            client.close()
+            if cluster is not None:
+                cluster.close()
+    else:
+        raise InputError("--executor", f"must be local or dask, not {executor!r}")
 
 
 def _read(path: Path):

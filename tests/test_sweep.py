@@ -149,3 +149,16 @@ def test_method_III_sweep_writes_the_cycles_table(lammps_env):
     for name, s in _summaries("c3").items():
         mine = cyc[cyc["run"] == name].sort_values("cycle")
         assert mine["phi_all"].tolist() == pytest.approx([c["phi_all"] for c in s["cycles"]], rel=1e-12)
+
+
+@pytest.mark.lammps
+def test_long_runs_show_progress(lammps_env):
+    from jamanalysis.sweep import run_sweep
+
+    runs = load_sweep(_spec(FAST + "[sweep]\npressure = [1e-3]\n"))
+    said = []
+    res = run_sweep(runs, "hb", progress=said.append, progress_interval=0.5)
+    assert res["failed"] == []
+    beats = [m for m in said if "running: pressure-0.001_seed-1 (" in m]
+    assert beats, said
+    assert any("KE=" in m and "phi=" in m for m in beats), beats  # the run's own progress line
