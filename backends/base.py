@@ -429,6 +429,10 @@ class Profile(ABC):
     def version(self) -> str:
         """The engine's version string."""
 
+    def known_version(self) -> str | None:
+        """The version if it is known without starting the engine, else ``None``."""
+        return None
+
     @abstractmethod
     def is_available(self) -> bool:
         """Whether the engine can run here."""
@@ -452,7 +456,7 @@ class Backend(ABC):
         """The version if it is known without starting the engine (else ``None``): the
         runner records it at once and otherwise after the first stage, when
         :meth:`version` is cheap for engines that print it on start-up."""
-        return getattr(self.profile, "_version", None) or None
+        return self.profile.known_version()
 
     def is_available(self) -> bool:
         return self.profile.is_available()

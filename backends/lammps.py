@@ -254,6 +254,9 @@ class LammpsProfile(Profile):
         exe = lmp[0]
         return (os.path.isfile(exe) and os.access(exe, os.X_OK)) or shutil.which(exe) is not None
 
+    def known_version(self) -> str | None:
+        return self._version  # set from the engine's banner once a stage has started
+
     def version(self) -> str:
         if self._version is None:
             try:

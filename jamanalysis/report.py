@@ -259,8 +259,13 @@ def _stage_log(run: Path, stage: dict | None, name: str | None) -> Path | None:
                 if "log" in str(k).lower() and isinstance(v, str):
                     # names in a manifest's stage record are relative to the stage's dir
                     sdir = stage.get("dir")
-                    for q in ([Path(v)] if Path(v).is_absolute() else
-                              [run / sdir / v] * isinstance(sdir, str) + [run / v]):
+                    if Path(v).is_absolute():
+                        candidates = [Path(v)]
+                    elif isinstance(sdir, str):
+                        candidates = [run / sdir / v, run / v]
+                    else:
+                        candidates = [run / v]
+                    for q in candidates:
                         if q.is_file():
                             return q
         for k in ("log", "log_file", "dir", "directory", "path"):
