@@ -391,7 +391,7 @@ class Engine:
             if top <= self._kmax:
                 break
             self._kmax = top + 8
-        off, nbr, code = K.compact(neigh, ncode, nneigh)
+        off, nbr, code, rowid = K.compact(neigh, ncode, nneigh)
         shear = np.zeros((nbr.shape[0], 3))
         if old is not None:
             K.transfer_history(off, nbr, shear, old[0], old[1], old[2], new2old)
@@ -399,6 +399,8 @@ class Engine:
         self.xhold = self.x.copy()
         self.box_hold = self.box.copy()
         self.bounds = K.thread_bounds(off, self.nthreads)
+        self.reach = int(K.list_reach(off, nbr))
+        self.rowid = rowid
         self.nbuild += 1
 
     # ------------------------------------------------------------------ forces
@@ -408,7 +410,8 @@ class Engine:
         shifts = K.image_shifts(self.h)
         p = self.prm
         K.pair_forces(self.pk, self.off, self.nbr, self.ncode, self.shear, shifts, p[0], p[1], p[2], p[3],
-                      p[4], p[5], bool(shearupdate), self.ft, self.buf, self.vir_t, self.bounds)
+                      p[4], p[5], bool(shearupdate), self.ft, self.buf, self.vir_t, self.bounds,
+                      self.reach, self.rowid)
         self.virial[:] = self.vir_t.sum(axis=0)
 
     def kinetic(self):
@@ -451,7 +454,7 @@ class Engine:
             status, done, nrows = K.advance(
                 self.pk, self.ft, self.box, self.bs,
                 self.off, self.nbr, self.ncode, self.shear, self.xhold, self.box_hold,
-                self.bounds, self.buf, self.vir_t, self.virial, self.ksph, self.prm,
+                self.bounds, self.reach, self.rowid, self.buf, self.vir_t, self.virial, self.ksph, self.prm,
                 left, self._pending, self.step, int(every), thermo)
             self._pending = False
             self.step += done

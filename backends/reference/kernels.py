@@ -65,6 +65,8 @@ ST_NONFINITE = 3
 
 INERTIA = 0.4     # solid sphere, as fix nve/sphere and fix nh/sphere
 
+BLOCK = 8        # rows per block of the pair loop (see pair_forces)
+
 
 # ==================================================================== cell helpers
 @njit(cache=True)
@@ -316,8 +318,21 @@ def build_brute(pk, box, skin, neigh, ncode, nneigh):
 
 
 @njit(cache=True)
+def list_reach(off, nbr):
+    """Largest j − i over the half list (rows i, partners j > i); 0 if empty."""
+    n = off.shape[0] - 1
+    reach = 0
+    for i in range(n):
+        for k in range(off[i], off[i + 1]):
+            reach = max(reach, nbr[k] - i)
+    return reach
+
+
+@njit(cache=True)
 def compact(neigh, ncode, nneigh):
-    """Padded rows (N, K) → compressed rows: offsets (N+1), partners, image codes."""
+    """Padded rows (N, K) → compressed rows: offsets (N+1), partners, image codes, and
+    the row of every entry (what lets the pair loop run over a block's entries in one
+    loop)."""
     n = nneigh.shape[0]
     off = np.empty(n + 1, np.int64)
     off[0] = 0
@@ -326,12 +341,14 @@ def compact(neigh, ncode, nneigh):
     m = off[n]
     nbr = np.empty(m, np.int32)
     code = np.empty(m, np.int8)
+    row = np.empty(m, np.int32)
     for i in range(n):
         o = off[i]
         for k in range(nneigh[i]):
             nbr[o + k] = neigh[i, k]
             code[o + k] = ncode[i, k]
-    return off, nbr, code
+            row[o + k] = i
+    return off, nbr, code, row
 
 
 @njit(parallel=True, cache=True)
@@ -391,7 +408,7 @@ def thread_bounds(off, nthreads):
 # ==================================================================== contact forces
 @njit(parallel=True, cache=True)
 def pair_forces(pk, off, nbr, ncode, shear, shifts, kn, kt, gamman, gammat, xmu, dt, shearupdate,
-                ft, buf, vir_t, bounds):
+                ft, buf, vir_t, bounds, reach, rowid):
     """Hookean spring-dashpot-slider with tangential history, term by term as LAMMPS
     ``pair gran/hooke/history`` (dampflag 1): normal force kn δ − m_eff γn v_n; shear
     history incremented by v_rel,t dt and then projected on the tangent plane (only
@@ -406,9 +423,7 @@ def pair_forces(pk, off, nbr, ncode, shear, shifts, kn, kt, gamman, gammat, xmu,
     for t in prange(nth):
         lo = bounds[t]
         hi = bounds[t + 1]
-        for i in range(lo, hi):
-            for c in range(6):
-                ft[i, c] = 0.0
+        zeroed = lo
         if t < nth - 1:
             for i in range(hi, n):
                 for c in range(6):
@@ -419,25 +434,66 @@ def pair_forces(pk, off, nbr, ncode, shear, shifts, kn, kt, gamman, gammat, xmu,
         v3 = 0.0
         v4 = 0.0
         v5 = 0.0
+        # Rows are taken BLOCK at a time, in two flat loops with no branch that the
+        # processor would mispredict often: about half the entries touch, and a branch
+        # on it (or an inner loop per row, whose exit varies) would be mispredicted
+        # every other entry; each misprediction throws away the partner loads in
+        # flight, which is what a step costs once the data no longer fit in cache
+        # (N = 1e5: 30 % of the pair loop).
+        # 1. every entry of the block (row from ``rowid``): touching or not; the
+        #    touching ones are listed, and a broken contact loses its history (a
+        #    multiply by 1 leaves the others unchanged);
+        # 2. the listed contacts.
+        longest = 0
         for i in range(lo, hi):
-            xtmp = pk[i, 0]
-            ytmp = pk[i, 1]
-            ztmp = pk[i, 2]
-            radi = pk[i, 3]
-            vix = pk[i, 4]
-            viy = pk[i, 5]
-            viz = pk[i, 6]
-            mi = pk[i, 7]
-            wix = radi * pk[i, 8]
-            wiy = radi * pk[i, 9]
-            wiz = radi * pk[i, 10]
-            fix = 0.0
-            fiy = 0.0
-            fiz = 0.0
-            tix = 0.0
-            tiy = 0.0
-            tiz = 0.0
-            for k in range(off[i], off[i + 1]):
+            longest = max(longest, off[i + 1] - off[i])
+        touching = np.empty(BLOCK * longest, np.int64)
+        rowof = np.empty(BLOCK * longest, np.int64)
+        for b0 in range(lo, hi, BLOCK):
+            b1 = min(b0 + BLOCK, hi)
+            # the force rows are cleared just ahead of their first use (the block's
+            # rows and the partners they reach), not in a pass of their own
+            ztop = min(b1 + reach, hi)
+            while zeroed < ztop:
+                for c in range(6):
+                    ft[zeroed, c] = 0.0
+                zeroed += 1
+            m = 0
+            for k in range(off[b0], off[b1]):
+                i = rowid[k]
+                xtmp = pk[i, 0]
+                ytmp = pk[i, 1]
+                ztmp = pk[i, 2]
+                radi = pk[i, 3]
+                j = nbr[k]
+                code = ncode[k]
+                delx = xtmp - (pk[j, 0] + shifts[code, 0])
+                dely = ytmp - (pk[j, 1] + shifts[code, 1])
+                delz = ztmp - (pk[j, 2] + shifts[code, 2])
+                rsq = delx * delx + dely * dely + delz * delz
+                radsum = radi + pk[j, 3]
+                inside = rsq < radsum * radsum
+                touching[m] = k
+                rowof[m] = i
+                m += inside
+                keep = 1.0 if inside else 0.0
+                shear[k, 0] *= keep
+                shear[k, 1] *= keep
+                shear[k, 2] *= keep
+            for q in range(m):
+                k = touching[q]
+                i = rowof[q]
+                xtmp = pk[i, 0]
+                ytmp = pk[i, 1]
+                ztmp = pk[i, 2]
+                radi = pk[i, 3]
+                vix = pk[i, 4]
+                viy = pk[i, 5]
+                viz = pk[i, 6]
+                mi = pk[i, 7]
+                wix = radi * pk[i, 8]
+                wiy = radi * pk[i, 9]
+                wiz = radi * pk[i, 10]
                 j = nbr[k]
                 code = ncode[k]
                 delx = xtmp - (pk[j, 0] + shifts[code, 0])
@@ -446,14 +502,6 @@ def pair_forces(pk, off, nbr, ncode, shear, shifts, kn, kt, gamman, gammat, xmu,
                 rsq = delx * delx + dely * dely + delz * delz
                 radj = pk[j, 3]
                 radsum = radi + radj
-                if rsq >= radsum * radsum:
-                    # not touching: no history (written only if there was some, to
-                    # spare the memory traffic)
-                    if shear[k, 0] != 0.0 or shear[k, 1] != 0.0 or shear[k, 2] != 0.0:
-                        shear[k, 0] = 0.0
-                        shear[k, 1] = 0.0
-                        shear[k, 2] = 0.0
-                    continue
                 r = math.sqrt(rsq)
                 rinv = 1.0 / r
                 rsqinv = 1.0 / rsq
@@ -524,15 +572,15 @@ def pair_forces(pk, off, nbr, ncode, shear, shifts, kn, kt, gamman, gammat, xmu,
                 fx = delx * ccel + fs1
                 fy = dely * ccel + fs2
                 fz = delz * ccel + fs3
-                fix += fx
-                fiy += fy
-                fiz += fz
                 tor1 = rinv * (dely * fs3 - delz * fs2)
                 tor2 = rinv * (delz * fs1 - delx * fs3)
                 tor3 = rinv * (delx * fs2 - dely * fs1)
-                tix -= radi * tor1
-                tiy -= radi * tor2
-                tiz -= radi * tor3
+                ft[i, 0] += fx
+                ft[i, 1] += fy
+                ft[i, 2] += fz
+                ft[i, 3] -= radi * tor1
+                ft[i, 4] -= radi * tor2
+                ft[i, 5] -= radi * tor3
                 if j < hi:
                     ft[j, 0] -= fx
                     ft[j, 1] -= fy
@@ -553,12 +601,6 @@ def pair_forces(pk, off, nbr, ncode, shear, shifts, kn, kt, gamman, gammat, xmu,
                 v3 += delx * fy
                 v4 += delx * fz
                 v5 += dely * fz
-            ft[i, 0] += fix
-            ft[i, 1] += fiy
-            ft[i, 2] += fiz
-            ft[i, 3] += tix
-            ft[i, 4] += tiy
-            ft[i, 5] += tiz
         vir_t[t, 0] = v0
         vir_t[t, 1] = v1
         vir_t[t, 2] = v2
@@ -1037,7 +1079,7 @@ def affine_delta(strain, skin, radsum_max):
 
 @njit(cache=True)
 def advance(pk, ft, box, bs, off, nbr, ncode, shear, xhold,
-            box_hold, bounds, buf, vir_t, virial, ksph, prm, nsteps, pending,
+            box_hold, bounds, reach, rowid, buf, vir_t, virial, ksph, prm, nsteps, pending,
             step0, every, thermo):
     """Run up to ``nsteps`` velocity-Verlet steps (LAMMPS Verlet with fix nph/sphere or
     fix nve/sphere). Returns (status, steps done, thermo rows written).
@@ -1107,7 +1149,7 @@ def advance(pk, ft, box, bs, off, nbr, ncode, shear, xhold,
         h = box_h(box)
         shifts = image_shifts(h)
         pair_forces(pk, off, nbr, ncode, shear, shifts,
-                    kn, kt, gamman, gammat, xmu, dt, update, ft, buf, vir_t, bounds)
+                    kn, kt, gamman, gammat, xmu, dt, update, ft, buf, vir_t, bounds, reach, rowid)
         for k in range(6):
             s = 0.0
             for t in range(nth):
