@@ -187,13 +187,23 @@ def run_stage(spec: dict, directory: Path, out=sys.stdout) -> dict:
     say(f"done: {reason}; t={res.time:.6g} steps={res.steps} P={res.pressure:.4e} "
         f"phi_all={res.phi_all:.5f} t_jam={'-' if res.t_jam is None else f'{res.t_jam:.4g}'} wall={wall:.1f}s")
     d = res.to_dict()
-    d["engine"] = {"threads": eng.nthreads, "neighbor_builds": eng.nbuild,
-                   "run_seconds": time.perf_counter() - run_start}
+    d["engine"] = {"threads": eng.nthreads, "threading_layer": _threading_layer(),
+                   "neighbor_builds": eng.nbuild, "run_seconds": time.perf_counter() - run_start}
     from jamanalysis._util import atomic_write_text, dumps_json
 
     atomic_write_text(directory / "result.json", dumps_json(d))
     print("done: result.json", file=out, flush=True)
     return d
+
+
+def _threading_layer() -> str | None:
+    """Numba's threading layer (chosen at the first parallel loop; see the package)."""
+    import numba
+
+    try:
+        return str(numba.threading_layer())
+    except ValueError:  # no parallel loop ran
+        return None
 
 
 def main(argv=None) -> int:
