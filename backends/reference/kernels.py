@@ -9,7 +9,9 @@ pair loop are ``parallel=True`` and free of data races:
   block: it writes ``ft[i]`` and ``ft[j]`` directly when ``j`` is in its block, and into
   its private buffer ``buf[t, j]`` otherwise (``j`` is then in a later block, since
   ``j > i``). The buffers are added to ``ft`` after the loop. Virial partial sums are per
-  thread.
+  thread. Within a block the rows go eight at a time through two flat loops (entries,
+  then the touching ones) with no branch on whether a pair touches; see the comment in
+  the loop for why that matters.
 * particle loops: each iteration writes only its own particle; reductions are scalar
   ``prange`` reductions.
 
