@@ -25,14 +25,16 @@ class _Parser(argparse.ArgumentParser):
         raise InputError(None, message)
 
 
-def _contact_columns(text: str | None) -> dict | None:
+def _contact_columns(text: str | None) -> dict | str | None:
     if not text:
         return None
+    if "=" not in text and text.strip().lower() == "liggghts":
+        return "liggghts"
     out = {}
     for part in text.split(","):
         role, sep, name = part.partition("=")
         if not sep or not role.strip() or not name.strip():
-            raise InputError("--contact-columns", f"expected ROLE=COLUMN[,ROLE=COLUMN...], got {part!r}")
+            raise InputError("--contact-columns", f"expected ROLE=COLUMN[,ROLE=COLUMN...] or liggghts, got {part!r}")
         out[role.strip()] = name.strip()
     return out
 
@@ -161,7 +163,9 @@ def build_parser() -> argparse.ArgumentParser:
     a.add_argument("--contacts", metavar="LOCAL", help="local contact dump (default layout: patom1 patom2 "
                    "dist force p1 p2 p3 p4); without it contacts come from positions")
     a.add_argument("--contact-columns", metavar="ROLE=COL,...",
-                   help="map roles id1,id2,dist,fn,ftx,fty,ftz to the contact dump's column names")
+                   help="map roles id1,id2,dist,fn,ftx,fty,ftz (or fnx,fny,fnz for a normal-force vector, "
+                   "overlap) to the contact dump's column names; 'liggghts' for a LIGGGHTS dump of "
+                   "compute pair/gran/local id force_normal force_tangential delta")
     a.add_argument("--mu", type=float, help="sliding friction coefficient (for mobilization, f_slide and the default z_min)")
     a.add_argument("--frame", default="last", help="last (default), all, or a frame index (negative from the end)")
     a.add_argument("--min-contacts", type=integer("--min-contacts"), metavar="K", help="z_min of the rattler rule (default 4 if mu > 0.01 else 6)")

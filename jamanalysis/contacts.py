@@ -209,6 +209,15 @@ def contacts_from_local(frame: Frame, local: LocalFrame, *, check_distance: bool
             k = int(np.flatnonzero(bad)[0])
             raise InputError(src, f"contact distance {local.dist[k]:.6g} of ids {int(local.id1[k])}-{int(local.id2[k])} "
                              f"disagrees with the atom positions ({d[k]:.6g}): frames do not match", where)
+    if check_distance and local.overlap is not None and d.size:
+        # LIGGGHTS writes the dump's box bounds with %g (6 digits): a separation across the
+        # periodic boundary carries that rounding, so the check allows for it
+        tol = 1e-6 * rs + 1e-5 * float(np.max(frame.box.lengths))
+        bad = np.abs((rs - d) - local.overlap) > tol
+        if np.any(bad):
+            k = int(np.flatnonzero(bad)[0])
+            raise InputError(src, f"contact overlap {local.overlap[k]:.6g} of ids {int(local.id1[k])}-{int(local.id2[k])} "
+                             f"disagrees with the atom positions ({rs[k] - d[k]:.6g}): frames do not match", where)
     touch = d2 < rs * rs  # the same test as the position path (and LAMMPS)
     # drop repeated rows of the same unordered pair (a sort finds whether there are any)
     key = np.minimum(i, j) * np.int64(frame.n) + np.maximum(i, j)
@@ -221,5 +230,9 @@ def contacts_from_local(frame: Frame, local: LocalFrame, *, check_distance: bool
     else:
         keep = touch
     fn = None if local.fn is None else local.fn[keep]
+    if fn is None and local.fn_vec is not None:
+        # the signed normal force: the normal force on particle 1 projected on r_1 − r_2
+        # (repulsive positive, as LAMMPS's pair/local ``force``)
+        fn = np.einsum("ij,ij->i", local.fn_vec[keep], rij[keep]) / d[keep]
     ft = None if local.ft is None else local.ft[keep]
     return Contacts(i[keep].astype(np.int64), j[keep].astype(np.int64), rij[keep], fn, ft)

@@ -24,16 +24,21 @@ from ..frame import Frame
 from ._lines import LineSource
 
 __all__ = ["DumpReader", "LocalDumpReader", "LocalFrame", "read_frame", "CONTACT_ROLES",
-           "DEFAULT_CONTACT_LAYOUT", "FrameSelector"]
+           "DEFAULT_CONTACT_LAYOUT", "LIGGGHTS_CONTACT_LAYOUT", "FrameSelector"]
 
 FrameSelector = "str | int"
 
 #: Roles a local contact dump column can play.
-CONTACT_ROLES = ("id1", "id2", "dist", "fn", "ftx", "fty", "ftz", "ftmag")
+CONTACT_ROLES = ("id1", "id2", "dist", "fn", "ftx", "fty", "ftz", "ftmag", "fnx", "fny", "fnz", "overlap")
 #: Default layout: ``compute property/local patom1 patom2`` then
 #: ``compute pair/local dist force p1 p2 p3 p4`` (gran/hooke/history: p1-p3 tangential
 #: force on atom 1, p4 its magnitude; ``force`` is the signed normal force).
-DEFAULT_CONTACT_LAYOUT = CONTACT_ROLES
+DEFAULT_CONTACT_LAYOUT = ("id1", "id2", "dist", "fn", "ftx", "fty", "ftz", "ftmag")
+#: LIGGGHTS layout (``columns="liggghts"``): ``compute pair/gran/local id force_normal
+#: force_tangential delta`` dumped in order: the two ids and the periodicity flag, the
+#: normal force on atom 1 (a vector: ``fnx fny fnz``; the signed magnitude is its
+#: projection on r_1 − r_2), the tangential force on atom 1, the overlap.
+LIGGGHTS_CONTACT_LAYOUT = ("id1", "id2", None, "fnx", "fny", "fnz", "ftx", "fty", "ftz", "overlap")
 
 _INT_COLUMNS = {"id", "type", "ix", "iy", "iz", "mol", "proc"}
 _POSITION_SETS = (("x", "y", "z"), ("xu", "yu", "zu"), ("xs", "ys", "zs"), ("xsu", "ysu", "zsu"))
@@ -413,6 +418,10 @@ class LocalFrame:
     ft: np.ndarray | None
     source: str | None = None
     where: str | None = None
+    #: normal force on ``id1`` as a vector (LIGGGHTS), when the dump has no signed ``fn``
+    fn_vec: np.ndarray | None = None
+    #: overlap R_1 + R_2 − |r_12| (LIGGGHTS ``delta``), when the dump has it
+    overlap: np.ndarray | None = None
 
     @property
     def n(self) -> int:
@@ -428,17 +437,25 @@ class LocalDumpReader(_FrameFile):
     path
         The local dump.
     columns
-        Mapping of roles (:data:`CONTACT_ROLES`: ``id1 id2 dist fn ftx fty ftz ftmag``) to
-        column names of the dump's ``ITEM: ENTRIES`` line. Roles not given take the
-        default layout by position (``patom1 patom2`` then ``pair/local dist force p1 p2 p3
-        p4``) when the dump has those columns. ``id1``/``id2`` are required; forces are
-        optional.
+        Mapping of roles (:data:`CONTACT_ROLES`: ``id1 id2 dist fn ftx fty ftz ftmag``, and
+        ``fnx fny fnz overlap`` for dumps that give the normal force as a vector and the
+        overlap, as LIGGGHTS does) to column names of the dump's ``ITEM: ENTRIES`` line.
+        Roles not given take the default layout by position (``patom1 patom2`` then
+        ``pair/local dist force p1 p2 p3 p4``) when the dump has those columns. The string
+        ``"liggghts"`` takes :data:`LIGGGHTS_CONTACT_LAYOUT` by position instead.
+        ``id1``/``id2`` are required; forces are optional.
     """
 
     data_item = "ENTRIES"
 
-    def __init__(self, path, columns: dict[str, str] | None = None):
+    def __init__(self, path, columns: dict[str, str] | str | None = None):
         super().__init__(path)
+        self.layout = "lammps"
+        if isinstance(columns, str):
+            if columns.strip().lower() != "liggghts":
+                raise InputError(None, f"unknown contact layout '{columns}' (known: liggghts, or ROLE=COLUMN pairs)")
+            self.layout = "liggghts"
+            columns = None
         columns = dict(columns or {})
         bad = [r for r in columns if r not in CONTACT_ROLES]
         if bad:
@@ -448,13 +465,27 @@ class LocalDumpReader(_FrameFile):
     def role_map(self, header_columns: list[str], where=None) -> dict[str, str]:
         """Resolve roles to column names for a header."""
         m = {}
-        for pos, role in enumerate(DEFAULT_CONTACT_LAYOUT):
-            if pos < len(header_columns):
-                m[role] = header_columns[pos]
-        if len(header_columns) < 7:  # too short for forces by position: ids (and dist) only
-            for role in ("fn", "ftx", "fty", "ftz", "ftmag"):
-                m.pop(role, None)
+        if self.layout == "liggghts":
+            if len(header_columns) < len(LIGGGHTS_CONTACT_LAYOUT):
+                raise InputError(self.path, f"the LIGGGHTS contact layout needs {len(LIGGGHTS_CONTACT_LAYOUT)} columns "
+                                 "(compute pair/gran/local id force_normal force_tangential delta), "
+                                 f"the dump has {len(header_columns)}", where)
+            for pos, role in enumerate(LIGGGHTS_CONTACT_LAYOUT):
+                if role is not None:
+                    m[role] = header_columns[pos]
+        else:
+            for pos, role in enumerate(DEFAULT_CONTACT_LAYOUT):
+                if pos < len(header_columns):
+                    m[role] = header_columns[pos]
+            if len(header_columns) < 7:  # too short for forces by position: ids (and dist) only
+                for role in ("fn", "ftx", "fty", "ftz", "ftmag"):
+                    m.pop(role, None)
         m.update(self.columns)
+        if "fn" in self.columns:  # a signed normal force given: no vector
+            for role in ("fnx", "fny", "fnz"):
+                m.pop(role, None)
+        elif any(r in self.columns for r in ("fnx", "fny", "fnz")):
+            m.pop("fn", None)
         for role, name in self.columns.items():
             if name not in header_columns:
                 raise InputError(self.path, f"column '{name}' (for {role}) is not in the dump's columns "
@@ -467,8 +498,11 @@ class LocalDumpReader(_FrameFile):
         path = self.path
         where = f"frame {k}, timestep {header.timestep}, from line {header.line}"
         m = self.role_map(header.columns, where)
-        has_f = all(r in m for r in ("fn", "ftx", "fty", "ftz"))
-        use_roles = ["id1", "id2"] + (["dist"] if "dist" in m else []) + (["fn", "ftx", "fty", "ftz"] if has_f else [])
+        vec = "fn" not in m and all(r in m for r in ("fnx", "fny", "fnz"))
+        normal = ["fnx", "fny", "fnz"] if vec else ["fn"]
+        has_f = all(r in m for r in normal + ["ftx", "fty", "ftz"])
+        use_roles = (["id1", "id2"] + (["dist"] if "dist" in m else []) + (["overlap"] if "overlap" in m else [])
+                     + (normal + ["ftx", "fty", "ftz"] if has_f else []))
         names = [m[r] for r in use_roles]
         if len(set(names)) != len(names):
             raise InputError(path, "two contact roles map to the same column", where)
@@ -476,7 +510,9 @@ class LocalDumpReader(_FrameFile):
             e = np.zeros(0, dtype=np.int64)
             return LocalFrame(header.timestep, header.box, e, e.copy(),
                               np.zeros(0) if "dist" in m else None,
-                              np.zeros(0) if has_f else None, np.zeros((0, 3)) if has_f else None, path, where)
+                              np.zeros(0) if has_f and not vec else None, np.zeros((0, 3)) if has_f else None,
+                              path, where, np.zeros((0, 3)) if has_f and vec else None,
+                              np.zeros(0) if "overlap" in m else None)
         # ids are written as floats by compute property/local in some versions: parse as
         # float64 (exact below 2**53) and check integrality.
         df = _parse_block(src, header, names, set(), where)
@@ -488,11 +524,15 @@ class LocalDumpReader(_FrameFile):
                 raise InputError(path, f"contact column '{m[r]}' ({r}) holds non-integer ids", where)
             ids.append(a.astype(np.int64))
         dist = df[m["dist"]].to_numpy(dtype=np.float64) if "dist" in m else None
-        fn = ft = None
+        overlap = df[m["overlap"]].to_numpy(dtype=np.float64) if "overlap" in m else None
+        fn = ft = fn_vec = None
         if has_f:
-            fn = df[m["fn"]].to_numpy(dtype=np.float64)
+            if vec:
+                fn_vec = df[[m["fnx"], m["fny"], m["fnz"]]].to_numpy(dtype=np.float64)
+            else:
+                fn = df[m["fn"]].to_numpy(dtype=np.float64)
             ft = df[[m["ftx"], m["fty"], m["ftz"]]].to_numpy(dtype=np.float64)
-        return LocalFrame(header.timestep, header.box, ids[0], ids[1], dist, fn, ft, path, where)
+        return LocalFrame(header.timestep, header.box, ids[0], ids[1], dist, fn, ft, path, where, fn_vec, overlap)
 
 
 def read_frame(path, select="last", **kw) -> Frame:
