@@ -86,6 +86,8 @@ class LammpsTemplate(Template):
     contacts = "contacts.dump"
     restart = "state.restart"
     data = "initial.data"
+    data_title = "LAMMPS data file"
+    atoms_section = "Atoms # sphere"
 
     @staticmethod
     def triclinic(stress: str) -> bool:
@@ -95,12 +97,12 @@ class LammpsTemplate(Template):
         """``read_data`` file of the initial state (atom_style sphere: id type diameter
         density x y z; Velocities: id vx vy vz ωx ωy ωz)."""
         L = state.length
-        lines = [f"LAMMPS data file: jamanalysis initial state, N={system.n} phi0={system.phi0!r} "
+        lines = [f"{self.data_title}: jamanalysis initial state, N={system.n} phi0={system.phi0!r} "
                  f"seed={system.seed}", "", f"{system.n} atoms", "1 atom types", "",
                  f"0 {_g(L)} xlo xhi", f"0 {_g(L)} ylo yhi", f"0 {_g(L)} zlo zhi"]
         if triclinic:
             lines.append("0 0 0 xy xz yz")
-        lines += ["", "Atoms # sphere", ""]
+        lines += ["", self.atoms_section, ""]
         rho = _g(system.density)
         for i in range(system.n):
             x, y, z = state.positions[i]
@@ -386,6 +388,8 @@ class _Series:
 # --------------------------------------------------------------------------------------
 class LammpsBackend(Backend):
     name = "lammps"
+    engine_label = "LAMMPS"
+    quit_command = "quit\n"  # sent after the final dumps (then stdin is closed)
     capabilities = frozenset({"stress-i", "stress-ii", "stress-iii", "volume", "mpi", "kinetic",
                               "drag", "polydisperse"})
 
@@ -402,6 +406,21 @@ class LammpsBackend(Backend):
     def evaluate(stage: Stage, system: SystemSpec, s: dict) -> dict:
         """Apply the stop condition to thermo arrays ``s`` (:func:`backends.base.evaluate_stop`)."""
         return evaluate_stop(stage, system, s)
+
+    # ---------------------------------------------------------------- engine specifics
+    def engine_argv(self, ranks: int) -> list[str]:
+        """The engine's command line (commands come on its stdin)."""
+        return self.profile.command(ranks) + ["-log", "log.lammps", "-echo", "log", "-nocite"]
+
+    @staticmethod
+    def banner_version(line: str) -> str | None:
+        """The version named by the engine's start-up banner line, if ``line`` is it."""
+        if line.startswith("LAMMPS ("):
+            return line.strip()[len("LAMMPS ("):].rstrip(")")
+        return None
+
+    def finish_files(self, stage: Stage, directory: Path, argv: list[str]) -> None:
+        """Bring the engine's final files into the stage's formats (LAMMPS: as written)."""
 
     # ---------------------------------------------------------------- one stage
     def run_stage(self, stage: Stage, system: SystemSpec, directory: Path, *,
@@ -424,7 +443,7 @@ class LammpsBackend(Backend):
         else:
             rel = os.path.relpath(Path(previous).resolve(), directory.resolve())
             setup = tpl.stage_input(stage, system, start="restart", previous=rel, target_phi=target_phi)
-        argv = self.profile.command(ranks) + ["-log", "log.lammps", "-echo", "log", "-nocite"]
+        argv = self.engine_argv(ranks)
         every = tpl.thermo_every(system)
         window_steps = stage.window_time / system.dt
         min_chunk = max(every, int(math.ceil(window_steps / 5 / every)) * every)
@@ -459,7 +478,7 @@ class LammpsBackend(Backend):
                 tail = [x for x in engine.tail if x.strip()][-1:]
                 if tail:
                     line += f" (last output: {tail[0].strip()[:200]})"
-            raise BackendError(f"LAMMPS failed in stage {stage.name} ({directory})", command=argv,
+            raise BackendError(f"{self.engine_label} failed in stage {stage.name} ({directory})", command=argv,
                                directory=str(directory), returncode=engine.proc.returncode,
                                engine_line=line)
 
@@ -476,9 +495,9 @@ class LammpsBackend(Backend):
                     fail("engine exited")
                 if line:
                     engine.note(line)
-                    if self.profile._version is None and line.startswith("LAMMPS ("):
+                    if self.profile._version is None:
                         # the banner names the version: no separate `lmp -h` needed
-                        self.profile._version = line.strip()[len("LAMMPS ("):].rstrip(")")
+                        self.profile._version = self.banner_version(line)
                     if marker is not None and line.strip() == marker:
                         return
                     row = _parse_row(line, len(THERMO_COLUMNS))
@@ -493,7 +512,7 @@ class LammpsBackend(Backend):
                 now = time.perf_counter()
                 if timeout is not None and now - start > timeout:
                     engine.kill()
-                    raise BackendError(f"LAMMPS timed out after {timeout:g} s in stage {stage.name}",
+                    raise BackendError(f"{self.engine_label} timed out after {timeout:g} s in stage {stage.name}",
                                        command=argv, directory=str(directory))
                 if progress and series.rows and now - last_progress >= self.progress_interval:
                     last_progress = now
@@ -521,7 +540,7 @@ class LammpsBackend(Backend):
             sent.append(final)
             engine.send(final + f'print "{marker}"\n')
             wait_for(None, marker=marker)
-            engine.send("quit\n")
+            engine.send(self.quit_command)
             rc = engine.close()
             if rc != 0:
                 fail(f"exit {rc}")
@@ -531,9 +550,10 @@ class LammpsBackend(Backend):
             raise
         wall = time.perf_counter() - start
         atomic_write_text(directory / "in.lammps", "".join(sent))
+        self.finish_files(stage, directory, argv)
         for f in (tpl.atoms, tpl.contacts, tpl.restart):
             if not (directory / f).is_file():
-                raise BackendError(f"LAMMPS did not write {f} in stage {stage.name}", command=argv,
+                raise BackendError(f"{self.engine_label} did not write {f} in stage {stage.name}", command=argv,
                                    directory=str(directory))
         s = series.arrays()
         last = {k: float(v[-1]) for k, v in s.items()}

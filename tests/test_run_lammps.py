@@ -236,16 +236,13 @@ def _cli(args, env=None):
     (["--method", "I", "--pressure", "0"], "--pressure"),
     (["--method", "II", "--pressure", "1e-2", "--p0", "1e-3"], "P_0"),
     (["--method", "VI", "--pressure", "1e-3"], "unknown method"),
-    (["--method", "I", "--pressure", "1e-3", "--backend", "liggghts"], "not available"),
+    # the default case i (or, without the engine, the backend) is refused
+    (["--method", "I", "--pressure", "1e-3", "--backend", "liggghts"], "liggghts"),
     (["--method", "I", "--pressure", "1e-3", "--steps", "3"], "--steps"),
     (["--method", "I", "--pressure", "1e-3", "--ranks", "0"], "--ranks"),
     (["--method", "V", "--pressure", "1e-3", "--dphi", "0.9"], "--dphi"),
 ])
 def test_bad_arguments_exit_2_with_one_line(args, needle):
-    from backends.base import available_backends
-
-    if "--backend" in args and args[args.index("--backend") + 1] in available_backends():
-        pytest.skip("that backend is installed here")
     p = _cli(["run", "--n", "50", "--mu", "0.2", "--out", "x", *args])
     assert p.returncode == 2, p.stderr
     lines = p.stderr.strip().splitlines()

@@ -1,0 +1,290 @@
+"""The LIGGGHTS backend: Debian's ``liggghts`` (3.8.0; or ``$LIGGGHTS_COMMAND``) as a
+subprocess, driven like the LAMMPS backend (commands on its stdin, ``run`` chunks, the
+same stop condition; see :mod:`backends.lammps`).
+
+What differs from LAMMPS, and how the backend handles it:
+
+* **Model.** ``pair_style gran model hooke/stiffness tangential history
+  absolute_damping on`` with ``kn``, ``kt``, ``gamman_abs``, ``gammat_abs``,
+  ``coefficientFriction`` (``fix property/global``): the paper's spring–dashpot–slider,
+  with the damping given as an absolute coefficient m_eff γ — one value per type pair,
+  so the backend runs monodisperse systems only. LIGGGHTS caps the tangential *spring*
+  at μ|F_n| and adds the dashpot on top (LAMMPS caps the sum): see docs/analysis.md.
+* **Stress control.** LIGGGHTS has no ``fix nph/sphere``. A stress stage is a servo on
+  ``fix deform`` (``x variable v_dx v_vx``, the same for y and z, ``remap x``): each cell
+  length moves at the strain rate ε̇_α = (P_αα − P)/(P T_s), with P_αα the measured
+  pressure (``compute stress/atom`` summed by ``compute reduce``, made current every step
+  through ``fix ave/time 1 1 1``) and T_s = max(P_damp, 10 Δt k_n/(d P)): the second
+  bound keeps the loop stable at jamming, where dP/dε ~ k_n/d ≫ P. Only case iii
+  (diagonal = P, rectilinear cell) has this form; it is a first-order stress control,
+  not the paper's barostat (no cell mass, no drag), so its packings compare with the
+  LAMMPS backend's case iii statistically, not step by step.
+* **Output.** Thermo has no ``press``/``pxx`` keywords: the columns of
+  :data:`backends.lammps.THERMO_COLUMNS` are equal-style variables. The dump box bounds
+  are written with 6 digits (``%g``) and the contacts come from ``compute
+  pair/gran/local id force_normal force_tangential delta`` (normal force as a vector):
+  after the run :meth:`LiggghtsBackend.finish_files` rewrites ``atoms.dump`` with the
+  cell printed at 15 digits and ``contacts.dump`` in the LAMMPS backend's layout
+  (``id1 id2 dist fn ft_x ft_y ft_z |ft|``), keeping LIGGGHTS's own as
+  ``*.liggghts.dump``.
+
+Not yet: stages from a previous state (``read_restart``; methods II–V), stress cases
+i/ii, MPI ranks, polydisperse systems.
+"""
+
+from __future__ import annotations
+
+import os
+import re
+import shlex
+import shutil
+import subprocess
+from pathlib import Path
+
+import numpy as np
+
+from jamanalysis._util import atomic_write_text
+from jamanalysis.errors import BackendError
+
+from .base import Protocol, Stage, SystemSpec, UnsupportedRequest
+from .lammps import LammpsBackend, LammpsProfile, LammpsTemplate, _g
+
+__all__ = ["LiggghtsTemplate", "LiggghtsProfile", "LiggghtsBackend", "servo_time"]
+
+BOX_MARKER = "@@jamanalysis-box"
+
+
+def servo_time(stage: Stage, system: SystemSpec) -> float:
+    """T_s of the stress servo: max(P_damp, 10 Δt k_n / (d P))."""
+    return max(float(stage.pdamp), 10.0 * system.dt * system.kn / float(stage.pressure))
+
+
+class LiggghtsTemplate(LammpsTemplate):
+    """LIGGGHTS input for one stage (pure text generation)."""
+
+    atoms = "atoms.dump"
+    contacts = "contacts.dump"
+    restart = "state.restart"
+    data = "initial.data"
+    data_title = "LIGGGHTS data file"
+    atoms_section = "Atoms"  # atom_style granular: id type diameter density x y z
+    raw_atoms = "atoms.liggghts.dump"
+    raw_contacts = "contacts.liggghts.dump"
+
+    def stage_input(self, stage: Stage, system: SystemSpec, *, start: str, previous: str | None = None,
+                    target_phi: float | None = None, length: float | None = None, **_) -> str:
+        """Setup of a stress stage (case iii) from the data file, up to the first ``run``.
+        ``length``: the initial cell length, the servo's reference (default: that of
+        the system's initial state, which is what the data file holds)."""
+        if start != "data":
+            raise ValueError("the LIGGGHTS backend starts stages from the initial state only")
+        if stage.kind != "stress" or stage.stress != "iii":
+            raise ValueError("the LIGGGHTS backend runs stress stages of case iii only")
+        if length is None:
+            from .base import initial_state
+
+            length = float(initial_state(system).length)
+        m = float(system.masses()[0])
+        meff = 0.5 * m
+        P = float(stage.pressure)
+        ts = servo_time(stage, system)
+        every = self.thermo_every(system)
+        out = [f"# jamanalysis stage {stage.name!r}: stress P={P!r} case iii (servo on fix deform, "
+               f"T_s={ts!r})",
+               f"# N={system.n} mu={system.mu!r} dt={system.dt!r} pdamp={stage.pdamp!r}",
+               "# run from the stage directory: liggghts -in in.lammps -log log.lammps", "",
+               "atom_style granular", "atom_modify map array", "boundary p p p", "newton off",
+               "communicate single vel yes", "units si", f"read_data {self.data}",
+               "neighbor 0.3 bin", "neigh_modify delay 0 every 1 check yes",
+               # required by the granular framework, unused by hooke/stiffness
+               "fix jam_m1 all property/global youngsModulus peratomtype 1e5",
+               "fix jam_m2 all property/global poissonsRatio peratomtype 0.3",
+               "fix jam_m3 all property/global coefficientRestitution peratomtypepair 1 0.5",
+               f"fix jam_m4 all property/global coefficientFriction peratomtypepair 1 {_g(system.mu)}",
+               f"fix jam_m5 all property/global kn peratomtypepair 1 {_g(system.kn)}",
+               f"fix jam_m6 all property/global kt peratomtypepair 1 {_g(system.kt)}",
+               f"fix jam_m7 all property/global gamman_abs peratomtypepair 1 {_g(meff * system.gamma_n)}",
+               f"fix jam_m8 all property/global gammat_abs peratomtypepair 1 {_g(meff * system.gamma_t)}",
+               "pair_style gran model hooke/stiffness tangential history absolute_damping on",
+               "pair_coeff * *", f"timestep {_g(system.dt)}", "reset_timestep 0", "",
+               # computes that the final dumps use must exist before the first run
+               "compute jam_pl all pair/gran/local id force_normal force_tangential delta",
+               "compute jam_sa all stress/atom",
+               "compute jam_sr all reduce sum " + " ".join(f"c_jam_sa[{k}]" for k in range(1, 7)),
+               "fix jam_ps all ave/time 1 1 1 " + " ".join(f"c_jam_sr[{k}]" for k in range(1, 7)),
+               f"variable jam_t equal step*{_g(system.dt)}"]
+        for k, c in enumerate(("pxx", "pyy", "pzz", "pxy", "pxz", "pyz"), start=1):
+            out.append(f"variable jam_{c} equal -f_jam_ps[{k}]/vol")
+        out.append("variable jam_p equal (v_jam_pxx+v_jam_pyy+v_jam_pzz)/3")
+        for d, c in (("x", "pxx"), ("y", "pyy"), ("z", "pzz")):
+            out.append(f"variable jam_v{d} equal l{d}*(v_jam_{c}-{_g(P)})/({_g(P * ts)})")
+            out.append(f"variable jam_d{d} equal l{d}-{_g(length)}+v_jam_v{d}*dt")
+        out += ["fix jam_nve all nve/sphere",
+                "fix jam_servo all deform 1 x variable v_jam_dx v_jam_vx y variable v_jam_dy v_jam_vy "
+                "z variable v_jam_dz v_jam_vz remap x", "",
+                f"thermo {every}",
+                "thermo_style custom step v_jam_t ke v_jam_p v_jam_pxx v_jam_pyy v_jam_pzz v_jam_pxy "
+                "v_jam_pxz v_jam_pyz vol",
+                "thermo_modify norm no flush yes format float %.17g", ""]
+        return "\n".join(out) + "\n"
+
+    def final_input(self) -> str:
+        """Dump the final state at the setup of a ``run 0``, print the cell at 15 digits
+        (the dump header has 6), write the restart."""
+        f_atoms = " ".join(["%d", "%d"] + ["%.17g"] * 12)
+        f_contacts = " ".join(["%.17g"] * 10)
+        cols = " ".join(f"c_jam_pl[{k}]" for k in range(1, 11))
+        return "\n".join([
+            "# final state: dumped at the setup of a run 0",
+            f"dump jam_atoms all custom 1 {self.raw_atoms} id type radius mass x y z vx vy vz omegax omegay omegaz",
+            f'dump_modify jam_atoms sort id format "{f_atoms}"',
+            f"dump jam_contacts all local 1 {self.raw_contacts} {cols}",
+            f'dump_modify jam_contacts format "{f_contacts}"',
+            "run 0",
+            "undump jam_atoms",
+            "undump jam_contacts",
+            "variable jam_xlo equal xlo", "variable jam_xhi equal xhi",
+            "variable jam_ylo equal ylo", "variable jam_yhi equal yhi",
+            "variable jam_zlo equal zlo", "variable jam_zhi equal zhi",
+            f'print "{BOX_MARKER} ${{jam_xlo}} ${{jam_xhi}} ${{jam_ylo}} ${{jam_yhi}} ${{jam_zlo}} ${{jam_zhi}}"',
+            f"write_restart {self.restart}",
+            "",
+        ])
+
+
+class LiggghtsProfile(LammpsProfile):
+    """Launching ``liggghts``: ``$LIGGGHTS_COMMAND`` (split like a shell would), else
+    ``liggghts`` on PATH. No MPI launch (Debian's build uses Open MPI, not the MPICH of
+    the LAMMPS wheel)."""
+
+    def lmp(self) -> list[str] | None:
+        if self._command:
+            return list(self._command)
+        env = os.environ.get("LIGGGHTS_COMMAND")
+        if env:
+            return shlex.split(env)
+        found = shutil.which("liggghts")
+        return [found] if found else None
+
+    def command(self, ranks: int = 1) -> list[str]:
+        exe = self.lmp()
+        if exe is None:
+            raise BackendError("LIGGGHTS (liggghts) not found")
+        if ranks > 1:
+            raise BackendError("the LIGGGHTS backend runs on one rank")
+        # LIGGGHTS leaves its screen output block-buffered on a pipe (thermo_modify flush
+        # only flushes the log), so the driver would see the thermo rows of a chunk only
+        # once 4 KiB have piled up: coreutils' stdbuf makes it line-buffered
+        buf = shutil.which("stdbuf")
+        return ([buf, "-oL"] if buf else []) + exe
+
+    def version(self) -> str:
+        if self._version is None:
+            self._version = "unknown"
+            try:
+                proc = subprocess.run(self.command(1) + ["-h"], capture_output=True, text=True, timeout=60,
+                                      stdin=subprocess.DEVNULL)
+                for line in proc.stdout.splitlines():
+                    v = LiggghtsBackend.banner_version(line)
+                    if v:
+                        self._version = v
+                        break
+            except (OSError, subprocess.SubprocessError, BackendError):
+                pass
+        return self._version
+
+
+class LiggghtsBackend(LammpsBackend):
+    name = "liggghts"
+    engine_label = "LIGGGHTS"
+    quit_command = ""  # LIGGGHTS has no quit: it ends at the end of its input
+    capabilities = frozenset({"stress-iii"})
+
+    def __init__(self, command: list[str] | None = None, timeout: float | None = None,
+                 progress_interval: float = 2.0):
+        super().__init__(command=command, timeout=timeout, progress_interval=progress_interval)
+        self.template = LiggghtsTemplate()
+        self.profile = LiggghtsProfile(command=command, timeout=timeout)
+        self.unavailable_reason = ("LIGGGHTS (liggghts) not found: install Debian's liggghts "
+                                   "(apt-get install liggghts) or set LIGGGHTS_COMMAND")
+
+    def check(self, protocol: Protocol, system: SystemSpec, ranks: int = 1) -> None:
+        super().check(protocol, system, ranks)
+        if len(protocol.stages) > 1:
+            raise UnsupportedRequest(f"--backend {self.name}", "runs single-stage protocols (method I) so far: "
+                                     "stages from a previous state are not implemented")
+        if system.polydisperse:
+            raise UnsupportedRequest(f"--backend {self.name}", "runs monodisperse systems only "
+                                     "(absolute damping: one m_eff per type pair)")
+
+    def engine_argv(self, ranks: int) -> list[str]:
+        return self.profile.command(ranks) + ["-log", "log.lammps", "-echo", "log"]
+
+    @staticmethod
+    def banner_version(line: str) -> str | None:
+        m = re.match(r"LIGGGHTS \(Version ([^,)]+)", line.strip())
+        return m.group(1).strip() if m else None
+
+    def run_stage(self, stage: Stage, system: SystemSpec, directory: Path, *, previous: Path | None,
+                  target_phi: float | None = None, ranks: int = 1, progress=None, label: str = ""):
+        if previous is not None or stage.kind != "stress" or stage.stress != "iii":
+            raise BackendError(f"the LIGGGHTS backend cannot run stage {stage.name} "
+                               "(case iii stress stages from the initial state only)")
+        for name in (self.template.raw_atoms, self.template.raw_contacts):
+            try:
+                (Path(directory) / name).unlink()
+            except FileNotFoundError:
+                pass
+        return super().run_stage(stage, system, directory, previous=None, target_phi=target_phi,
+                                 ranks=ranks, progress=progress, label=label)
+
+    def finish_files(self, stage: Stage, directory: Path, argv: list[str]) -> None:
+        """Rewrite the final dumps: the atom dump with the cell at full precision, the
+        contact dump in the LAMMPS backend's layout."""
+        tpl = self.template
+        log = (directory / "log.lammps")
+        box = None
+        try:
+            for line in log.read_text(errors="replace").splitlines():
+                if line.startswith(BOX_MARKER):
+                    box = [float(x) for x in line.split()[1:7]]
+        except OSError:
+            pass
+        raw_a, raw_c = directory / tpl.raw_atoms, directory / tpl.raw_contacts
+        if box is None or not raw_a.is_file() or not raw_c.is_file():
+            raise BackendError(f"LIGGGHTS did not write its final dumps in stage {stage.name}", command=argv,
+                               directory=str(directory))
+        lines = raw_a.read_text().splitlines()
+        k = next(i for i, s in enumerate(lines) if s.startswith("ITEM: BOX BOUNDS"))
+        for d in range(3):
+            lines[k + 1 + d] = f"{box[2 * d]!r} {box[2 * d + 1]!r}"
+        atomic_write_text(directory / tpl.atoms, "\n".join(lines) + "\n")
+        write_lammps_contacts(directory / tpl.atoms, raw_c, directory / tpl.contacts)
+
+
+def write_lammps_contacts(atoms: Path, liggghts_contacts: Path, out: Path) -> int:
+    """Convert a LIGGGHTS contact dump (``compute pair/gran/local id force_normal
+    force_tangential delta``) to the LAMMPS backend's layout ``id1 id2 dist fn ft_x ft_y
+    ft_z |ft|`` (``fn`` signed, repulsive positive), one frame, ``%.17g``. Returns the
+    number of contacts."""
+    from jamanalysis.contacts import contacts_from_local
+    from jamanalysis.io.dump import DumpReader, LocalDumpReader
+
+    frame = DumpReader(atoms).read("last")
+    local = LocalDumpReader(liggghts_contacts, columns="liggghts").read("last")
+    c = contacts_from_local(frame, local)
+    d = np.sqrt(np.einsum("ij,ij->i", c.rij, c.rij))
+    ft = c.ft
+    ftm = np.sqrt(np.einsum("ij,ij->i", ft, ft))
+    b = frame.box
+    lo = [float(x) for x in b.origin]
+    hi = [float(a + L) for a, L in zip(b.origin, b.lengths)]
+    rows = [f"{int(frame.ids[i])} {int(frame.ids[j])} {dd!r} {fn!r} {f[0]!r} {f[1]!r} {f[2]!r} {m!r}"
+            for i, j, dd, fn, f, m in zip(c.i.tolist(), c.j.tolist(), d.tolist(), c.fn.tolist(), ft.tolist(),
+                                          ftm.tolist())]
+    head = ["ITEM: TIMESTEP", str(frame.timestep), "ITEM: NUMBER OF ENTRIES", str(len(rows)),
+            "ITEM: BOX BOUNDS pp pp pp"] + [f"{lo[k]!r} {hi[k]!r}" for k in range(3)] + [
+            "ITEM: ENTRIES c_jam_plocal[1] c_jam_plocal[2] c_jam_pair[1] c_jam_pair[2] c_jam_pair[3] "
+            "c_jam_pair[4] c_jam_pair[5] c_jam_pair[6]"]
+    atomic_write_text(out, "\n".join(head + rows) + "\n")
+    return len(rows)

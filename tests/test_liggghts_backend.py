@@ -1,0 +1,93 @@
+"""The LIGGGHTS backend: its input (no engine), what it refuses, and a real method-I run
+on Debian's ``liggghts`` checked against the engine's own stress and the target."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from conftest import missing_engine
+
+from backends.base import Stage, SystemSpec
+from backends.liggghts import LiggghtsBackend, LiggghtsTemplate, servo_time
+
+
+def stage(P=1e-2, stress="iii", pdamp=2.25):
+    return Stage(name="Pf", kind="stress", pressure=P, stress=stress, pdamp=pdamp)
+
+
+def test_stage_input_has_the_model_and_the_servo():
+    system = SystemSpec(n=100, mu=0.3, seed=1)
+    text = LiggghtsTemplate().stage_input(stage(), system, start="data", length=12.5)
+    lines = text.splitlines()
+    assert "pair_style gran model hooke/stiffness tangential history absolute_damping on" in lines
+    # absolute damping: m_eff γ with m_eff = m/2 for equal spheres of m = 1, γ = 0.5
+    assert "fix jam_m7 all property/global gamman_abs peratomtypepair 1 0.25" in lines
+    assert "fix jam_m4 all property/global coefficientFriction peratomtypepair 1 0.3" in lines
+    ts = servo_time(stage(), system)
+    assert ts == pytest.approx(max(2.25, 10 * 0.02 / 1e-2))
+    assert f"variable jam_vx equal lx*(v_jam_pxx-0.01)/({0.01 * ts!r})" in lines
+    assert "variable jam_dx equal lx-12.5+v_jam_vx*dt" in lines
+    assert any(s.startswith("fix jam_servo all deform 1 x variable v_jam_dx v_jam_vx") for s in lines)
+    # the thermo columns of the LAMMPS backend, in its order
+    ts_line = next(s for s in lines if s.startswith("thermo_style"))
+    assert ts_line.split()[2:] == ["step", "v_jam_t", "ke", "v_jam_p", "v_jam_pxx", "v_jam_pyy", "v_jam_pzz",
+                                   "v_jam_pxy", "v_jam_pxz", "v_jam_pyz", "vol"]
+    with pytest.raises(ValueError):
+        LiggghtsTemplate().stage_input(stage(stress="i"), system, start="data", length=12.5)
+    with pytest.raises(ValueError):
+        LiggghtsTemplate().stage_input(stage(), system, start="restart", previous="x", length=12.5)
+
+
+@pytest.mark.parametrize("args, words", [
+    (["--method", "II", "--p0", "1e-1", "--stress", "iii"], "single-stage"),
+    (["--method", "I", "--stress", "i"], "stress-i"),
+    (["--method", "I", "--stress", "iii", "--ranks", "2"], "mpi"),
+])
+def test_refused_requests_exit_2(tmp_path, capsys, args, words):
+    from jamanalysis.cli import main
+
+    if not LiggghtsBackend().is_available():
+        missing_engine("LIGGGHTS (liggghts)")
+    rc = main(["run", "--backend", "liggghts", "--n", "50", "--mu", "0.2", "--pressure", "1e-2", *args,
+               "--out", str(tmp_path / "r")])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert rc == 2 and len(err) == 1 and words in err[0], err
+    assert not (tmp_path / "r" / "summary.json").exists()
+
+
+def test_method_I_jams_at_the_target_pressure(tmp_path):
+    from jamanalysis.cli import main
+    from jamanalysis.pipeline import iter_frames
+
+    if not LiggghtsBackend().is_available():
+        missing_engine("LIGGGHTS (liggghts)")
+    out = tmp_path / "run"
+    rc = main(["run", "--backend", "liggghts", "--method", "I", "--n", "300", "--mu", "0.2",
+               "--pressure", "1e-2", "--stress", "iii", "--seed", "3", "--out", str(out)])
+    assert rc == 0
+    summary = json.loads((out / "summary.json").read_text())
+    manifest = json.loads((out / "manifest.json").read_text())
+    assert manifest["backend"]["name"] == "liggghts" and "3.8" in manifest["backend"]["version"]
+    assert summary["jammed"] is True
+    # the packing from the dumps (contact virial of the converted contact dump + kinetic
+    # part from the atom dump) against the target, to the stop condition's tolerance
+    pt = summary["pressure_tensor"]
+    for c in ("xx", "yy", "zz"):
+        assert abs(pt[c] - 1e-2) <= 1e-3 * 1e-2
+    assert 0.55 < summary["phi_all"] < 0.66 and summary["Z_all"] > 4.0
+    # ... and against the engine's own stress (compute stress/atom in its final thermo row)
+    res = json.loads((out / "stages" / "00-Pf" / "result.json").read_text())
+    eng = np.array([res["pressure_tensor"][c] for c in ("xx", "yy", "zz", "xy", "xz", "yz")])
+    mine = np.array([pt[c] + summary["kinetic_pressure_tensor"][c] for c in ("xx", "yy", "zz", "xy", "xz", "yz")])
+    assert np.abs(mine - eng).max() <= 1e-6 * 1e-2
+    # the final dumps are LAMMPS-format files that analyze reads with its defaults; the
+    # cell is at full precision (the engine's own dump has 6 digits)
+    frame, contacts = next(iter_frames(out / "final" / "atoms.dump", out / "final" / "contacts.dump"))
+    assert contacts.n == summary["n_contacts"]
+    assert abs(frame.box.volume * summary["phi_all"] - 300 * np.pi / 6) <= 1e-9 * 300
+    raw = (out / "stages" / "00-Pf" / "atoms.liggghts.dump").read_text().splitlines()
+    k = raw.index("ITEM: BOX BOUNDS pp pp pp")
+    assert len(raw[k + 1].split()[1]) <= 8  # "%g" there
