@@ -28,8 +28,13 @@ What differs from LAMMPS, and how the backend handles it:
   (``id1 id2 dist fn ft_x ft_y ft_z |ft|``), keeping LIGGGHTS's own as
   ``*.liggghts.dump``.
 
-Not yet: stages from a previous state (``read_restart``; methods II–V), stress cases
-i/ii, MPI ranks, polydisperse systems.
+* **Stages from a previous state** (methods II–IV): ``read_restart`` (atoms, cell,
+  velocities, spins, tangential history), then the fixes, pair style and computes again.
+  LIGGGHTS keeps counting steps after a restart (its ``reset_timestep`` would have to
+  follow the computes and then stalls ``fix ave/time``), so the thermo's ``step`` and
+  ``time`` are variables counted from the restart's timestep.
+
+Not yet: volume stages (method V), stress cases i/ii, MPI ranks, polydisperse systems.
 """
 
 from __future__ import annotations
@@ -71,19 +76,36 @@ class LiggghtsTemplate(LammpsTemplate):
     raw_atoms = "atoms.liggghts.dump"
     raw_contacts = "contacts.liggghts.dump"
 
+    #: cell lengths at the start of the next stage from a previous state (set by the
+    #: backend from that state's atom dump; the servo's reference)
+    next_lengths: tuple[float, float, float] | None = None
+    #: the timestep of that state (LIGGGHTS keeps counting after read_restart, and its
+    #: reset_timestep would stall fix ave/time; stage steps and time count from it)
+    next_step0: int = 0
+
     def stage_input(self, stage: Stage, system: SystemSpec, *, start: str, previous: str | None = None,
-                    target_phi: float | None = None, length: float | None = None, **_) -> str:
-        """Setup of a stress stage (case iii) from the data file, up to the first ``run``.
-        ``length``: the initial cell length, the servo's reference (default: that of
-        the system's initial state, which is what the data file holds)."""
-        if start != "data":
-            raise ValueError("the LIGGGHTS backend starts stages from the initial state only")
+                    target_phi: float | None = None, lengths=None, **_) -> str:
+        """Setup of a stress stage (case iii), up to the first ``run``: from the data file
+        (``start="data"``) or from the restart file ``previous`` (``start="restart"``).
+        ``lengths``: the cell lengths at the start, the servo's reference (default: the
+        initial state's, which the data file holds; from a restart,
+        :attr:`next_lengths`)."""
         if stage.kind != "stress" or stage.stress != "iii":
             raise ValueError("the LIGGGHTS backend runs stress stages of case iii only")
-        if length is None:
-            from .base import initial_state
+        if start not in ("data", "restart"):
+            raise ValueError(f"unknown start {start!r}")
+        if start == "restart" and not previous:
+            raise ValueError("a restart start needs the previous state file")
+        step0 = int(self.next_step0) if start == "restart" else 0
+        if lengths is None:
+            if start == "restart":
+                lengths = self.next_lengths
+                if lengths is None:
+                    raise ValueError("a restart start needs the cell lengths of the previous state")
+            else:
+                from .base import initial_state
 
-            length = float(initial_state(system).length)
+                lengths = (float(initial_state(system).length),) * 3
         m = float(system.masses()[0])
         meff = 0.5 * m
         P = float(stage.pressure)
@@ -93,9 +115,15 @@ class LiggghtsTemplate(LammpsTemplate):
                f"T_s={ts!r})",
                f"# N={system.n} mu={system.mu!r} dt={system.dt!r} pdamp={stage.pdamp!r}",
                "# run from the stage directory: liggghts -in in.lammps -log log.lammps", "",
-               "atom_style granular", "atom_modify map array", "boundary p p p", "newton off",
-               "communicate single vel yes", "units si", f"read_data {self.data}",
-               "neighbor 0.3 bin", "neigh_modify delay 0 every 1 check yes",
+               ]
+        if start == "data":
+            out += ["atom_style granular", "atom_modify map array", "boundary p p p", "newton off",
+                    "communicate single vel yes", "units si", f"read_data {self.data}"]
+        else:
+            # the restart keeps the atoms, cell, units and the tangential history (a
+            # fix of the pair style); fixes, pair style and computes are set again
+            out += [f"read_restart {previous}", "newton off", "communicate single vel yes"]
+        out += ["neighbor 0.3 bin", "neigh_modify delay 0 every 1 check yes",
                # required by the granular framework, unused by hooke/stiffness
                "fix jam_m1 all property/global youngsModulus peratomtype 1e5",
                "fix jam_m2 all property/global poissonsRatio peratomtype 0.3",
@@ -106,26 +134,29 @@ class LiggghtsTemplate(LammpsTemplate):
                f"fix jam_m7 all property/global gamman_abs peratomtypepair 1 {_g(meff * system.gamma_n)}",
                f"fix jam_m8 all property/global gammat_abs peratomtypepair 1 {_g(meff * system.gamma_t)}",
                "pair_style gran model hooke/stiffness tangential history absolute_damping on",
-               "pair_coeff * *", f"timestep {_g(system.dt)}", "reset_timestep 0", "",
+               "pair_coeff * *", f"timestep {_g(system.dt)}", "",
                # computes that the final dumps use must exist before the first run
                "compute jam_pl all pair/gran/local id force_normal force_tangential delta",
                "compute jam_sa all stress/atom",
                "compute jam_sr all reduce sum " + " ".join(f"c_jam_sa[{k}]" for k in range(1, 7)),
                "fix jam_ps all ave/time 1 1 1 " + " ".join(f"c_jam_sr[{k}]" for k in range(1, 7)),
-               f"variable jam_t equal step*{_g(system.dt)}"]
+               f"variable step equal step-{step0}",
+               f"variable time equal (step-{step0})*{_g(system.dt)}"]
         for k, c in enumerate(("pxx", "pyy", "pzz", "pxy", "pxz", "pyz"), start=1):
-            out.append(f"variable jam_{c} equal -f_jam_ps[{k}]/vol")
-        out.append("variable jam_p equal (v_jam_pxx+v_jam_pyy+v_jam_pzz)/3")
-        for d, c in (("x", "pxx"), ("y", "pyy"), ("z", "pzz")):
-            out.append(f"variable jam_v{d} equal l{d}*(v_jam_{c}-{_g(P)})/({_g(P * ts)})")
-            out.append(f"variable jam_d{d} equal l{d}-{_g(length)}+v_jam_v{d}*dt")
+            out.append(f"variable {c} equal -f_jam_ps[{k}]/vol")
+        out.append("variable press equal (v_pxx+v_pyy+v_pzz)/3")
+        for d, c, L in zip("xyz", ("pxx", "pyy", "pzz"), lengths):
+            out.append(f"variable jam_v{d} equal l{d}*(v_{c}-{_g(P)})/({_g(P * ts)})")
+            out.append(f"variable jam_d{d} equal l{d}-{_g(L)}+v_jam_v{d}*dt")
         out += ["fix jam_nve all nve/sphere",
                 "fix jam_servo all deform 1 x variable v_jam_dx v_jam_vx y variable v_jam_dy v_jam_vy "
                 "z variable v_jam_dz v_jam_vz remap x", "",
                 f"thermo {every}",
-                "thermo_style custom step v_jam_t ke v_jam_p v_jam_pxx v_jam_pyy v_jam_pzz v_jam_pxy "
-                "v_jam_pxz v_jam_pyz vol",
-                "thermo_modify norm no flush yes format float %.17g", ""]
+                # variables named as the LAMMPS backend's thermo keywords: the log's
+                # header reads the same (step time KinEng press pxx ... Volume)
+                "thermo_style custom v_step v_time ke v_press v_pxx v_pyy v_pzz v_pxy v_pxz v_pyz vol",
+                "thermo_modify norm no flush yes format float %.17g",
+                ""]
         return "\n".join(out) + "\n"
 
     def final_input(self) -> str:
@@ -210,9 +241,6 @@ class LiggghtsBackend(LammpsBackend):
 
     def check(self, protocol: Protocol, system: SystemSpec, ranks: int = 1) -> None:
         super().check(protocol, system, ranks)
-        if len(protocol.stages) > 1:
-            raise UnsupportedRequest(f"--backend {self.name}", "runs single-stage protocols (method I) so far: "
-                                     "stages from a previous state are not implemented")
         if system.polydisperse:
             raise UnsupportedRequest(f"--backend {self.name}", "runs monodisperse systems only "
                                      "(absolute damping: one m_eff per type pair)")
@@ -227,15 +255,24 @@ class LiggghtsBackend(LammpsBackend):
 
     def run_stage(self, stage: Stage, system: SystemSpec, directory: Path, *, previous: Path | None,
                   target_phi: float | None = None, ranks: int = 1, progress=None, label: str = ""):
-        if previous is not None or stage.kind != "stress" or stage.stress != "iii":
-            raise BackendError(f"the LIGGGHTS backend cannot run stage {stage.name} "
-                               "(case iii stress stages from the initial state only)")
+        if stage.kind != "stress" or stage.stress != "iii":
+            raise BackendError(f"the LIGGGHTS backend cannot run stage {stage.name} (case iii stress stages only)")
+        self.template.next_lengths = None
+        self.template.next_step0 = 0
+        if previous is not None:
+            from jamanalysis.io.dump import DumpReader
+
+            # the cell of the previous state at full precision (its rewritten atom dump),
+            # and its timestep
+            f = DumpReader(Path(previous).parent / self.template.atoms).read("last")
+            self.template.next_lengths = tuple(float(x) for x in f.box.lengths)
+            self.template.next_step0 = int(f.timestep)
         for name in (self.template.raw_atoms, self.template.raw_contacts):
             try:
                 (Path(directory) / name).unlink()
             except FileNotFoundError:
                 pass
-        return super().run_stage(stage, system, directory, previous=None, target_phi=target_phi,
+        return super().run_stage(stage, system, directory, previous=previous, target_phi=target_phi,
                                  ranks=ranks, progress=progress, label=label)
 
     def finish_files(self, stage: Stage, directory: Path, argv: list[str]) -> None:

@@ -20,7 +20,7 @@ def stage(P=1e-2, stress="iii", pdamp=2.25):
 
 def test_stage_input_has_the_model_and_the_servo():
     system = SystemSpec(n=100, mu=0.3, seed=1)
-    text = LiggghtsTemplate().stage_input(stage(), system, start="data", length=12.5)
+    text = LiggghtsTemplate().stage_input(stage(), system, start="data", lengths=(12.5, 12.5, 12.5))
     lines = text.splitlines()
     assert "pair_style gran model hooke/stiffness tangential history absolute_damping on" in lines
     # absolute damping: m_eff γ with m_eff = m/2 for equal spheres of m = 1, γ = 0.5
@@ -28,21 +28,29 @@ def test_stage_input_has_the_model_and_the_servo():
     assert "fix jam_m4 all property/global coefficientFriction peratomtypepair 1 0.3" in lines
     ts = servo_time(stage(), system)
     assert ts == pytest.approx(max(2.25, 10 * 0.02 / 1e-2))
-    assert f"variable jam_vx equal lx*(v_jam_pxx-0.01)/({0.01 * ts!r})" in lines
+    assert f"variable jam_vx equal lx*(v_pxx-0.01)/({0.01 * ts!r})" in lines
     assert "variable jam_dx equal lx-12.5+v_jam_vx*dt" in lines
     assert any(s.startswith("fix jam_servo all deform 1 x variable v_jam_dx v_jam_vx") for s in lines)
     # the thermo columns of the LAMMPS backend, in its order
     ts_line = next(s for s in lines if s.startswith("thermo_style"))
-    assert ts_line.split()[2:] == ["step", "v_jam_t", "ke", "v_jam_p", "v_jam_pxx", "v_jam_pyy", "v_jam_pzz",
-                                   "v_jam_pxy", "v_jam_pxz", "v_jam_pyz", "vol"]
+    assert ts_line.split()[2:] == ["v_step", "v_time", "ke", "v_press", "v_pxx", "v_pyy", "v_pzz",
+                                   "v_pxy", "v_pxz", "v_pyz", "vol"]
     with pytest.raises(ValueError):
-        LiggghtsTemplate().stage_input(stage(stress="i"), system, start="data", length=12.5)
+        LiggghtsTemplate().stage_input(stage(stress="i"), system, start="data", lengths=(12.5,) * 3)
+    # from a restart: the previous cell and timestep are the servo's and the clock's origin
+    tpl = LiggghtsTemplate()
     with pytest.raises(ValueError):
-        LiggghtsTemplate().stage_input(stage(), system, start="restart", previous="x", length=12.5)
+        tpl.stage_input(stage(), system, start="restart", previous="../00-P0/state.restart")
+    tpl.next_lengths, tpl.next_step0 = (9.5, 9.25, 9.0), 61400
+    lines = tpl.stage_input(stage(), system, start="restart", previous="../00-P0/state.restart").splitlines()
+    assert lines.index("read_restart ../00-P0/state.restart") < lines.index("newton off")
+    assert "read_data initial.data" not in lines and "reset_timestep 0" not in lines
+    assert "variable jam_dz equal lz-9.0+v_jam_vz*dt" in lines
+    assert "variable time equal (step-61400)*0.02" in lines
 
 
 @pytest.mark.parametrize("args, words", [
-    (["--method", "II", "--p0", "1e-1", "--stress", "iii"], "single-stage"),
+    (["--method", "V", "--p0", "1e-1", "--stress", "iii"], "volume"),
     (["--method", "I", "--stress", "i"], "stress-i"),
     (["--method", "I", "--stress", "iii", "--ranks", "2"], "mpi"),
 ])
@@ -91,3 +99,32 @@ def test_method_I_jams_at_the_target_pressure(tmp_path):
     raw = (out / "stages" / "00-Pf" / "atoms.liggghts.dump").read_text().splitlines()
     k = raw.index("ITEM: BOX BOUNDS pp pp pp")
     assert len(raw[k + 1].split()[1]) <= 8  # "%g" there
+
+
+def test_method_II_continues_from_the_dense_state(tmp_path):
+    """P_0 = 0.1 then P_f = 1e-2: the second stage starts from the first's restart (cell,
+    velocities, tangential history), at its pressure, and ends denser than method I."""
+    from jamanalysis.cli import main
+
+    if not LiggghtsBackend().is_available():
+        missing_engine("LIGGGHTS (liggghts)")
+    out = tmp_path / "run"
+    rc = main(["run", "--backend", "liggghts", "--method", "II", "--n", "300", "--mu", "0.2", "--p0", "0.1",
+               "--pressure", "1e-2", "--stress", "iii", "--seed", "3", "--out", str(out)])
+    assert rc == 0
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["jammed"] is True
+    assert [s["jammed"] for s in summary["stages"]] == [True, True]
+    p0 = json.loads((out / "stages" / "00-P0" / "result.json").read_text())
+    assert abs(p0["pressure"] - 0.1) <= 1e-3 * 0.1
+    # the first thermo row of stage 2 is the restarted state: stage 1's pressure and cell
+    from jamanalysis.io.thermo import read_log
+
+    first = read_log(out / "stages" / "01-Pf" / "log.lammps")[0]
+    assert first["step"][0] == 0 and first["time"][0] == 0
+    assert first["press"][0] == pytest.approx(p0["pressure"], rel=1e-6)
+    assert first["vol"][0] == pytest.approx(300 * np.pi / 6 / p0["phi_all"], rel=1e-12)
+    pt = summary["pressure_tensor"]
+    for c in ("xx", "yy", "zz"):
+        assert abs(pt[c] - 1e-2) <= 1e-3 * 1e-2
+    assert summary["phi_all"] > 0.60
