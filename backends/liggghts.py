@@ -28,13 +28,17 @@ What differs from LAMMPS, and how the backend handles it:
   (``id1 id2 dist fn ft_x ft_y ft_z |ft|``), keeping LIGGGHTS's own as
   ``*.liggghts.dump``.
 
-* **Stages from a previous state** (methods II–IV): ``read_restart`` (atoms, cell,
+* **Stages from a previous state** (methods II–V): ``read_restart`` (atoms, cell,
   velocities, spins, tangential history), then the fixes, pair style and computes again.
   LIGGGHTS keeps counting steps after a restart (its ``reset_timestep`` would have to
   follow the computes and then stalls ``fix ave/time``), so the thermo's ``step`` and
   ``time`` are variables counted from the restart's timestep.
 
-Not yet: volume stages (method V), stress cases i/ii, MPI ranks, polydisperse systems.
+* **Volume stages** (method V): ``change_box all x scale s y scale s z scale s remap``
+  to the target φ_all (s from the previous cell), after a ``run 0`` that takes up the
+  restart's per-atom data, then ``fix nve/sphere`` at fixed cell.
+
+Not yet: stress cases i/ii, MPI ranks, polydisperse systems.
 """
 
 from __future__ import annotations
@@ -90,8 +94,11 @@ class LiggghtsTemplate(LammpsTemplate):
         ``lengths``: the cell lengths at the start, the servo's reference (default: the
         initial state's, which the data file holds; from a restart,
         :attr:`next_lengths`)."""
-        if stage.kind != "stress" or stage.stress != "iii":
+        volume = stage.kind == "volume"
+        if not volume and stage.stress != "iii":
             raise ValueError("the LIGGGHTS backend runs stress stages of case iii only")
+        if volume and (start != "restart" or target_phi is None):
+            raise ValueError("a volume stage starts from a previous state and needs target_phi")
         if start not in ("data", "restart"):
             raise ValueError(f"unknown start {start!r}")
         if start == "restart" and not previous:
@@ -108,11 +115,14 @@ class LiggghtsTemplate(LammpsTemplate):
                 lengths = (float(initial_state(system).length),) * 3
         m = float(system.masses()[0])
         meff = 0.5 * m
-        P = float(stage.pressure)
-        ts = servo_time(stage, system)
         every = self.thermo_every(system)
-        out = [f"# jamanalysis stage {stage.name!r}: stress P={P!r} case iii (servo on fix deform, "
-               f"T_s={ts!r})",
+        if volume:
+            head = f"volume: cell scaled to phi_all={target_phi!r}, then relaxed at fixed cell"
+        else:
+            P = float(stage.pressure)
+            ts = servo_time(stage, system)
+            head = f"stress P={P!r} case iii (servo on fix deform, T_s={ts!r})"
+        out = [f"# jamanalysis stage {stage.name!r}: {head}",
                f"# N={system.n} mu={system.mu!r} dt={system.dt!r} pdamp={stage.pdamp!r}",
                "# run from the stage directory: liggghts -in in.lammps -log log.lammps", "",
                ]
@@ -145,12 +155,20 @@ class LiggghtsTemplate(LammpsTemplate):
         for k, c in enumerate(("pxx", "pyy", "pzz", "pxy", "pxz", "pyz"), start=1):
             out.append(f"variable {c} equal -f_jam_ps[{k}]/vol")
         out.append("variable press equal (v_pxx+v_pyy+v_pzz)/3")
-        for d, c, L in zip("xyz", ("pxx", "pyy", "pzz"), lengths):
-            out.append(f"variable jam_v{d} equal l{d}*(v_{c}-{_g(P)})/({_g(P * ts)})")
-            out.append(f"variable jam_d{d} equal l{d}-{_g(L)}+v_jam_v{d}*dt")
-        out += ["fix jam_nve all nve/sphere",
-                "fix jam_servo all deform 1 x variable v_jam_dx v_jam_vx y variable v_jam_dy v_jam_vy "
-                "z variable v_jam_dz v_jam_vz remap x", "",
+        if volume:
+            # the affine change of the cell to the target, from the previous cell: the
+            # restart's per-atom data must be taken up by a run 0 first (as in LAMMPS)
+            scale = (system.particle_volume / float(target_phi) / float(np.prod(lengths))) ** (1.0 / 3.0)
+            out += ["fix jam_nve all nve/sphere", "run 0", "",
+                    f"change_box all x scale {_g(scale)} y scale {_g(scale)} z scale {_g(scale)} remap", ""]
+        else:
+            for d, c, L in zip("xyz", ("pxx", "pyy", "pzz"), lengths):
+                out.append(f"variable jam_v{d} equal l{d}*(v_{c}-{_g(P)})/({_g(P * ts)})")
+                out.append(f"variable jam_d{d} equal l{d}-{_g(L)}+v_jam_v{d}*dt")
+            out += ["fix jam_nve all nve/sphere",
+                    "fix jam_servo all deform 1 x variable v_jam_dx v_jam_vx y variable v_jam_dy v_jam_vy "
+                    "z variable v_jam_dz v_jam_vz remap x", ""]
+        out += [
                 f"thermo {every}",
                 # variables named as the LAMMPS backend's thermo keywords: the log's
                 # header reads the same (step time KinEng press pxx ... Volume)
@@ -229,7 +247,7 @@ class LiggghtsBackend(LammpsBackend):
     name = "liggghts"
     engine_label = "LIGGGHTS"
     quit_command = ""  # LIGGGHTS has no quit: it ends at the end of its input
-    capabilities = frozenset({"stress-iii"})
+    capabilities = frozenset({"stress-iii", "volume"})
 
     def __init__(self, command: list[str] | None = None, timeout: float | None = None,
                  progress_interval: float = 2.0):
@@ -255,7 +273,7 @@ class LiggghtsBackend(LammpsBackend):
 
     def run_stage(self, stage: Stage, system: SystemSpec, directory: Path, *, previous: Path | None,
                   target_phi: float | None = None, ranks: int = 1, progress=None, label: str = ""):
-        if stage.kind != "stress" or stage.stress != "iii":
+        if stage.kind == "stress" and stage.stress != "iii":
             raise BackendError(f"the LIGGGHTS backend cannot run stage {stage.name} (case iii stress stages only)")
         self.template.next_lengths = None
         self.template.next_step0 = 0

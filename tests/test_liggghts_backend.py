@@ -50,7 +50,7 @@ def test_stage_input_has_the_model_and_the_servo():
 
 
 @pytest.mark.parametrize("args, words", [
-    (["--method", "V", "--p0", "1e-1", "--stress", "iii"], "volume"),
+    (["--method", "I", "--stress", "ii"], "stress-ii"),
     (["--method", "I", "--stress", "i"], "stress-i"),
     (["--method", "I", "--stress", "iii", "--ranks", "2"], "mpi"),
 ])
@@ -128,3 +128,37 @@ def test_method_II_continues_from_the_dense_state(tmp_path):
     for c in ("xx", "yy", "zz"):
         assert abs(pt[c] - 1e-2) <= 1e-3 * 1e-2
     assert summary["phi_all"] > 0.60
+
+
+def test_volume_stage_input_scales_the_previous_cell():
+    system = SystemSpec(n=300, mu=0.2, seed=1)
+    tpl = LiggghtsTemplate()
+    tpl.next_lengths, tpl.next_step0 = (7.0, 7.5, 8.0), 100
+    vstage = Stage(name="dec001", kind="volume", dphi=0.01, stress="iii")
+    lines = tpl.stage_input(vstage, system, start="restart", previous="../00-P0/state.restart",
+                            target_phi=0.6).splitlines()
+    s = (300 * np.pi / 6 / 0.6 / (7.0 * 7.5 * 8.0)) ** (1 / 3)
+    k = lines.index(f"change_box all x scale {s!r} y scale {s!r} z scale {s!r} remap")
+    assert lines.index("run 0") < k  # the restart's per-atom data taken up first
+    assert not any("deform" in x for x in lines)
+    with pytest.raises(ValueError):
+        tpl.stage_input(vstage, system, start="restart", previous="x")  # no target
+
+
+def test_method_V_decompresses_at_fixed_volume(tmp_path):
+    from jamanalysis.cli import main
+
+    if not LiggghtsBackend().is_available():
+        missing_engine("LIGGGHTS (liggghts)")
+    out = tmp_path / "run"
+    rc = main(["run", "--backend", "liggghts", "--method", "V", "--n", "300", "--mu", "0.2", "--p0", "1e-2",
+               "--pressure", "5e-3", "--dphi", "0.01", "--stress", "iii", "--seed", "3", "--out", str(out)])
+    assert rc == 0
+    summary = json.loads((out / "summary.json").read_text())
+    st = summary["stages"]
+    assert [s["name"] for s in st][:2] == ["P0", "dec001"]
+    p0 = json.loads((out / "stages" / "00-P0" / "result.json").read_text())
+    d1 = json.loads((out / "stages" / "01-dec001" / "result.json").read_text())
+    # the cell was set to phi_all(P0) - dphi and kept there; the pressure fell
+    assert d1["phi_all"] == pytest.approx(p0["phi_all"] - 0.01, abs=1e-12)
+    assert d1["stable"] is True and d1["pressure"] < p0["pressure"]
