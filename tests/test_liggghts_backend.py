@@ -162,3 +162,32 @@ def test_method_V_decompresses_at_fixed_volume(tmp_path):
     # the cell was set to phi_all(P0) - dphi and kept there; the pressure fell
     assert d1["phi_all"] == pytest.approx(p0["phi_all"] - 0.01, abs=1e-12)
     assert d1["stable"] is True and d1["pressure"] < p0["pressure"]
+
+
+def test_resume_reruns_only_the_unfinished_stage(tmp_path):
+    """An interrupted method II (stage 2 unfinished) resumes from stage 1's restart file
+    and ends in the same packing (the engine is deterministic in serial)."""
+    import os
+
+    from jamanalysis.cli import main
+
+    if not LiggghtsBackend().is_available():
+        missing_engine("LIGGGHTS (liggghts)")
+    out = tmp_path / "run"
+    args = ["run", "--backend", "liggghts", "--method", "II", "--n", "200", "--mu", "0.2", "--p0", "0.1",
+            "--pressure", "1e-2", "--stress", "iii", "--seed", "5", "--out", str(out)]
+    assert main(args) == 0
+    first = json.loads((out / "summary.json").read_text())
+    stamp = os.stat(out / "stages" / "00-P0" / "result.json").st_mtime_ns
+    # as if stopped during stage 2
+    (out / "stages" / "01-Pf" / "result.json").unlink()
+    (out / "summary.json").unlink()
+    m = json.loads((out / "manifest.json").read_text())
+    m["status"] = "running"
+    m["stages"][1]["status"] = "running"
+    (out / "manifest.json").write_text(json.dumps(m))
+    assert main(args + ["--resume"]) == 0
+    assert os.stat(out / "stages" / "00-P0" / "result.json").st_mtime_ns == stamp
+    again = json.loads((out / "summary.json").read_text())
+    for k in ("phi_all", "Z_all", "n_contacts", "pressure"):
+        assert again[k] == first[k]
