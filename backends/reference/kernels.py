@@ -450,6 +450,8 @@ def pair_forces(pk, off, nbr, ncode, shear, shifts, kn, kt, gamman, gammat, xmu,
         for i in range(lo, hi):
             longest = max(longest, off[i + 1] - off[i])
         touching = np.empty(BLOCK * longest, np.int64)
+        # the contact's row, copied beside its entry index (re-reading rowid[k] in pass 2
+        # measured ~5 % slower at N = 1e5)
         rowof = np.empty(BLOCK * longest, np.int64)
         for b0 in range(lo, hi, BLOCK):
             b1 = min(b0 + BLOCK, hi)
