@@ -4,7 +4,7 @@ Layers (docs/architecture.md), lowest first:
 
 0. core: ``jamanalysis`` and its top-level modules, ``jamanalysis.io``;
 1. backends: ``jamanalysis.backends`` (the repository's ``backends/`` folder);
-2. application: ``jamanalysis.runs``, ``jamanalysis.report``; above them ``jamanalysis.cli``,
+2. application: ``jamanalysis.runs``, ``jamanalysis.report``, ``jamanalysis.paper``; above them ``jamanalysis.cli``,
    which nothing outside it imports.
 
 Every import counts, at module level or inside a function (a lazy import is still a
@@ -30,6 +30,7 @@ LAYERS = (  # (prefix, rank); the longest matching prefix decides
     ("jamanalysis.backends", 1),
     ("jamanalysis.runs", 2),
     ("jamanalysis.report", 2),
+    ("jamanalysis.paper", 2),
     ("jamanalysis.cli", 3),
 )
 

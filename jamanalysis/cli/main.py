@@ -144,7 +144,8 @@ def _register_optional(sub) -> None:
     """Commands that live in their own modules: each module has ``register(subparsers)``."""
     import importlib
 
-    for name in ("jamanalysis.cli.run", "jamanalysis.cli.sweep", "jamanalysis.cli.fit", "jamanalysis.cli.report"):
+    for name in ("jamanalysis.cli.run", "jamanalysis.cli.sweep", "jamanalysis.cli.fit", "jamanalysis.cli.report",
+                 "jamanalysis.cli.paper"):
         try:
             mod = importlib.import_module(name)
         except ModuleNotFoundError as e:
