@@ -38,6 +38,11 @@ def _ser(d: dict, x: str, skip=()) -> list[dict]:
     return [{"series": series_name(k, skip), "x": x, "points": _pts(v)} for k, v in d.items()]
 
 
+def _reasons(s: dict, res: list) -> dict:
+    """Each series' reason, by its name (``s``'s keys and ``res`` in the same order)."""
+    return {series_name(k): r[1] for k, r in zip(s, res)}
+
+
 def _combine(verdicts: list[str]) -> str:
     """All hold → holds; any fails → fails; else inconclusive."""
     if not verdicts:
@@ -67,7 +72,7 @@ def _i_mono(data: PaperData, q):
         return _absent("3A") + (RULE_TEXT["trend"],)
     s = series(pks, "pressure", q)
     res = [trend(v, +1) for v in s.values()]
-    return _combine([r[0] for r in res]), {"series": _ser(s, "pressure"), "reasons": [r[1] for r in res]}, \
+    return _combine([r[0] for r in res]), {"series": _ser(s, "pressure"), "reasons": _reasons(s, res)}, \
         RULE_TEXT["trend"] + " (phi increasing with P)"
 
 
@@ -80,7 +85,7 @@ def _ii_min(data: PaperData, q):
     res = [minimum(v) for v in s.values()]
     vs = [r[0] for r in res]
     v = HOLDS if HOLDS in vs else (FAILS if vs and all(x == FAILS for x in vs) else INCONCLUSIVE)
-    return v, {"series": _ser(s, "pressure"), "reasons": [r[1] for r in res]}, \
+    return v, {"series": _ser(s, "pressure"), "reasons": _reasons(s, res)}, \
         RULE_TEXT["minimum"] + "; holds if any method II series has one"
 
 
@@ -133,7 +138,7 @@ def _iv_v(data: PaperData, q):
     vs = [r[0] for r in res]
     # the claim is the absence of a minimum: it holds when every series *fails* the minimum rule
     v = FAILS if HOLDS in vs else (HOLDS if vs and all(x == FAILS for x in vs) else INCONCLUSIVE)
-    return v, {"series": _ser(s, "pressure"), "reasons": [r[1] for r in res]}, \
+    return v, {"series": _ser(s, "pressure"), "reasons": _reasons(s, res)}, \
         RULE_TEXT["minimum"] + "; the claim holds when every series is monotonic, fails when any has a minimum"
 
 
@@ -188,7 +193,7 @@ def _z_mono(data: PaperData, q):
         return _absent("5") + (RULE_TEXT["trend"],)
     s = series(pks, "pressure", "Z")
     res = [trend(v, +1) for v in s.values()]
-    return _combine([r[0] for r in res]), {"series": _ser(s, "pressure"), "reasons": [r[1] for r in res]}, \
+    return _combine([r[0] for r in res]), {"series": _ser(s, "pressure"), "reasons": _reasons(s, res)}, \
         RULE_TEXT["trend"] + " (Z increasing with P, every initial kinetic pressure)"
 
 
@@ -252,7 +257,7 @@ def _mu(data: PaperData, q):
         return _absent("6") + (RULE_TEXT["trend"],)
     s = series(pks, "mu", q)
     res = [trend(v, -1) for v in s.values()]
-    return _combine([r[0] for r in res]), {"series": _ser(s, "mu"), "reasons": [r[1] for r in res]}, \
+    return _combine([r[0] for r in res]), {"series": _ser(s, "mu"), "reasons": _reasons(s, res)}, \
         RULE_TEXT["trend"] + " (phi decreasing with mu, per pressure and initial kinetic pressure)"
 
 
@@ -269,7 +274,7 @@ def _drag_min(data: PaperData, q):
     if not pks:
         return _absent("7") + (RULE_TEXT["minimum"],)
     res = [minimum(v) for v in s.values()]
-    return _combine([r[0] for r in res]), {"series": _ser(s, "pressure"), "reasons": [r[1] for r in res]}, \
+    return _combine([r[0] for r in res]), {"series": _ser(s, "pressure"), "reasons": _reasons(s, res)}, \
         RULE_TEXT["minimum"] + "; every drag's series"
 
 
@@ -320,6 +325,8 @@ def _drag_rest(data: PaperData, q):
         sg = sigma(lo, hi)
         ev["spreads"].append({"series": series_name(k), "spread": spread, "sigma": sg})
         vs.append(HOLDS if spread <= 0.01 else (FAILS if spread - 0.01 > K * sg else INCONCLUSIVE))
+    if not vs:
+        ev["reason"] = "no pressure with runs at two or more drags"
     return _combine(vs), ev, rule
 
 
@@ -354,7 +361,7 @@ def _z_nomin(data: PaperData, q):
     res = [minimum(v) for v in s.values()]
     vs = [r[0] for r in res]
     v = FAILS if HOLDS in vs else (HOLDS if vs and all(x == FAILS for x in vs) else INCONCLUSIVE)
-    return v, {"series": _ser(s, "pressure"), "reasons": [r[1] for r in res]}, rule
+    return v, {"series": _ser(s, "pressure"), "reasons": _reasons(s, res)}, rule
 
 
 CLAIMS = tuple(c[0] for c in _REGISTRY)

@@ -128,7 +128,7 @@ def series_name(key: tuple, skip=()) -> str:
     """A series' legend text from its key, e.g. ``method II, P₀=0.01`` (``skip``: names left out)."""
     bits = []
     for p, v in key:
-        if p in skip:
+        if p in skip or v is None or (isinstance(v, float) and math.isnan(v)):
             continue
         if p == "method":
             bits.insert(0, f"method {v}")
