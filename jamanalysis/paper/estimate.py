@@ -18,8 +18,8 @@ from pathlib import Path
 __all__ = ["MODEL", "stage_times", "run_seconds", "estimate", "calibrate", "format_estimate"]
 
 #: T0 (tau), c (tau * pressure), T_vol (tau per volume step), R (atom-steps / s / core):
-#: measured on LAMMPS runs of the tiny preset (N = 200, f_drag = 0 and 0.1-1, P = 1e-3 … 1e-2,
-#: 2 runs at a time on 2 cores); see docs/validation.md.
+#: from LAMMPS runs of the tiny and small presets (N = 200 and 1000, f_drag = 0 and 0.1-1,
+#: P = 1e-3 … 1e-2); see docs/paper.md.
 MODEL = {"T0": 6000.0, "c": 2.0, "T_vol": 3000.0, "R": 4.0e6}
 
 
