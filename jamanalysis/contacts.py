@@ -3,6 +3,11 @@ cells) or from a local contact dump (rows that do not touch are dropped).
 
 Both paths compute the separation r_ij = r_i − r_j from the frame's float64 positions, so
 they find the same contacts.
+
+Each pair is listed once, through its minimum image. In a periodic cell thinner than twice
+the largest contact distance (:func:`thin_cell`) two particles may touch through two images
+at once, or a particle its own image; such further contacts are not listed, and
+:attr:`Contacts.extra_images` counts them.
 """
 
 from __future__ import annotations
@@ -11,12 +16,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .box import transform
+from .box import Box, transform
 from .errors import InputError
 from .frame import Frame
 from .io.dump import LocalFrame
 
-__all__ = ["Contacts", "contacts_from_positions", "contacts_from_local", "ghost_images"]
+__all__ = ["Contacts", "contacts_from_positions", "contacts_from_local", "ghost_images", "thin_cell"]
 
 
 @dataclass
@@ -34,6 +39,12 @@ class Contacts:
         or ``None`` when the contacts come from positions.
     ft
         (M, 3) float64 tangential force on i from j, or ``None``.
+    extra_images
+        Contacts through a further periodic image that the list leaves out: a second
+        (third, ...) image of a listed pair, or a particle's own image. Possible only in a
+        cell thinner than twice the largest contact distance (:func:`thin_cell`), 0 in any
+        other; ``None`` where not known (contacts built elsewhere, a contact dump of a thin
+        cell without distances).
     """
 
     i: np.ndarray
@@ -41,6 +52,7 @@ class Contacts:
     rij: np.ndarray
     fn: np.ndarray | None = None
     ft: np.ndarray | None = None
+    extra_images: int | None = None
 
     @property
     def n(self) -> int:
@@ -98,7 +110,9 @@ def ghost_images(s: np.ndarray, periodic: np.ndarray, margin: np.ndarray):
     -------
     src, shift
         Source row of every point (originals first, then ghosts) and its integer image
-        shift (N_total, 3).
+        shift (N_total, 3): every image whose coordinate along a periodic dimension d lies
+        in [−margin_d, 1 + margin_d), shifts by more than one cell included where the
+        margin exceeds a cell.
     """
     src = np.arange(s.shape[0])
     shift = np.zeros((s.shape[0], 3))
@@ -107,19 +121,39 @@ def ghost_images(s: np.ndarray, periodic: np.ndarray, margin: np.ndarray):
         if not periodic[d]:
             continue
         m = margin[d]
-        lo = pts[:, d] < m
-        hi = pts[:, d] >= 1.0 - m
-        add_src = np.concatenate([src[lo], src[hi]])
-        add_shift = np.concatenate([shift[lo], shift[hi]])
-        add_shift[: lo.sum(), d] += 1.0
-        add_shift[lo.sum():, d] -= 1.0
-        add_pts = np.concatenate([pts[lo], pts[hi]])
-        add_pts[: lo.sum(), d] += 1.0
-        add_pts[lo.sum():, d] -= 1.0
-        src = np.concatenate([src, add_src])
-        shift = np.concatenate([shift, add_shift])
-        pts = np.concatenate([pts, add_pts])
+        add_src, add_shift, add_pts = [src], [shift], [pts]
+        for k in range(1, int(np.ceil(m)) + 1):
+            # image +k of a point at s is inside when s + k < 1 + m, image -k when s - k >= -m
+            for sign, sel in ((1.0, pts[:, d] < 1.0 + m - k), (-1.0, pts[:, d] >= k - m)):
+                add_src.append(src[sel])
+                sh = shift[sel].copy()
+                sh[:, d] += sign * k
+                add_shift.append(sh)
+                p = pts[sel].copy()
+                p[:, d] += sign * k
+                add_pts.append(p)
+        src = np.concatenate(add_src)
+        shift = np.concatenate(add_shift)
+        pts = np.concatenate(add_pts)
     return src, shift
+
+
+def thin_cell(box: Box, radii: np.ndarray) -> tuple[float, float] | None:
+    """Whether a cell is too thin for one image per pair.
+
+    Returns (w, d_max), the smallest perpendicular width of the periodic dimensions and the
+    largest contact distance 2 max(R), when w < 2 d_max: two particles may then touch
+    through two periodic images at once (two images of one particle are a lattice vector,
+    at least w, apart), or a particle its own image when w < d_max. None otherwise (and
+    without periodic dimensions or particles).
+    """
+    per = box.periodic
+    radii = np.asarray(radii)
+    if not per.any() or radii.size == 0:
+        return None
+    w = float(np.min(box.perpendicular_widths[per]))
+    d_max = 2.0 * float(np.max(radii))
+    return (w, d_max) if w < 2.0 * d_max else None
 
 
 def contacts_from_positions(frame: Frame) -> Contacts:
@@ -129,20 +163,23 @@ def contacts_from_positions(frame: Frame) -> Contacts:
     Neighbour search: positions are wrapped, periodic images within the largest contact
     distance of each face are added as ghosts, and a k-d tree (scipy's ``cKDTree``, which
     handles only orthogonal periodic boxes itself) finds candidate pairs among originals
-    and ghosts; each pair is kept once, with the separation computed in float64.
+    and ghosts; each pair is kept once, with the separation computed in float64. In a cell
+    thinner than twice the largest contact distance (:func:`thin_cell`) every touching
+    image is found: a pair is listed once, through its minimum image, and the further
+    images are counted in :attr:`Contacts.extra_images`.
     """
     box = frame.box
     n = frame.n
     cutoff = 2.0 * float(frame.radii.max())
     widths = box.perpendicular_widths
     per = box.periodic
-    if np.any(per & (widths < 2.0 * cutoff)):
-        raise InputError(frame.source, f"cell too small for minimum-image contacts: a periodic width "
-                         f"{widths[per].min():g} is below twice the largest contact distance {cutoff:g}",
-                         f"timestep {frame.timestep}")
+    thin = thin_cell(box, frame.radii) is not None
     s = box.to_fractional(frame.positions)
-    s[:, per] -= np.floor(s[:, per])
-    s[:, per] = np.where(s[:, per] >= 1.0, 0.0, s[:, per])  # guard rounding up to 1.0
+    wrap = np.floor(s[:, per])
+    s[:, per] -= wrap
+    over = s[:, per] >= 1.0  # guard rounding up to 1.0
+    s[:, per] = np.where(over, 0.0, s[:, per])
+    wrap += over
     margin = np.where(per, cutoff / widths, 0.0)
     src, shift = ghost_images(s, per, margin)
     g_src, g_shift = src[n:], shift[n:]
@@ -157,18 +194,52 @@ def contacts_from_positions(frame: Frame) -> Contacts:
     del tree, pts
     if pairs.shape[0] == 0:
         e = np.zeros(0, dtype=np.int64)
-        return Contacts(e, e.copy(), np.zeros((0, 3)))
+        return Contacts(e, e.copy(), np.zeros((0, 3)), extra_images=0)
     a, b = pairs[:, 0], pairs[:, 1]
     # originals come first, so a is the original whenever one of the two is. A pair with a
     # ghost appears twice (i with an image of j, j with an image of i): keep it once.
     ghost = b >= n
     sb = b.copy()
     sb[ghost] = g_src[b[ghost] - n]
+    if thin:
+        w = np.zeros((n, 3))
+        w[:, per] = wrap
+        return _thin_cell_touching(frame, a, b, sb, ghost, g_shift, w)
     keep = (a < n) & (~ghost | (a < sb))
     i = a[keep].astype(np.int64)
     j = sb[keep].astype(np.int64)
     del pairs, a, b, sb, keep, ghost
-    return _touching(frame, i, j)
+    c = _touching(frame, i, j)
+    c.extra_images = 0  # two images of a particle are at least 2 cutoffs apart: one can touch
+    return c
+
+
+def _thin_cell_touching(frame: Frame, a, b, sb, ghost, g_shift, wrap) -> Contacts:
+    """Contacts among the k-d tree's candidates in a thin cell, where a pair may touch
+    through several images (each a candidate of its own) and a particle its own image.
+
+    Each candidate's image is known: the stored positions were moved by −h·wrap into the
+    cell and the ghost by h·shift, so candidate (i, image of j) is r_i − r_j − h k with
+    k = wrap_i − wrap_j + shift. The pairs touching through any image are listed once, by
+    :func:`_touching` (minimum image, the closest, so touching whenever any image does).
+    """
+    n = frame.n
+    keep = (a < n) & (~ghost | (a <= sb))  # a == sb: a particle and its own image
+    a, b, sb, ghost = a[keep], b[keep], sb[keep], ghost[keep]
+    k = wrap[a] - wrap[sb]
+    k[ghost] += g_shift[b[ghost] - n]
+    d = frame.positions[a] - frame.positions[sb] - transform(k, frame.box.h)
+    rs = frame.radii[a] + frame.radii[sb]
+    touch = np.einsum("ij,ij->i", d, d) < rs * rs
+    # a particle touching its image at +L also touches the one at −L: found from both ends
+    n_self = int(np.count_nonzero(touch & (a == sb))) // 2
+    pair = touch & (a != sb)
+    key = a[pair].astype(np.int64) * np.int64(n) + sb[pair]
+    _, first, count = np.unique(key, return_index=True, return_counts=True)
+    first = np.sort(first)
+    c = _touching(frame, a[pair][first].astype(np.int64), sb[pair][first].astype(np.int64))
+    c.extra_images = int(np.sum(count - 1)) + n_self
+    return c
 
 
 def _touching(frame: Frame, i: np.ndarray, j: np.ndarray, fn=None, ft=None) -> Contacts:
@@ -190,6 +261,12 @@ def contacts_from_local(frame: Frame, local: LocalFrame, *, check_distance: bool
     the force cutoff), as are repeated rows of the same pair. An unknown id is an error, and
     so is a ``dist`` column that disagrees with the positions (a sign of frames that do not
     belong together).
+
+    In a cell thinner than twice the largest contact distance (:func:`thin_cell`) a row may
+    list a pair through a further image than its minimum one, or a particle and its own
+    image: such rows (told apart by their distance, when the dump has ``dist`` or the
+    overlap) are left out of the list, as the position path leaves them out, and counted in
+    :attr:`Contacts.extra_images` when touching.
     """
     src, where = local.source, local.where
     if local.timestep != frame.timestep:
@@ -197,28 +274,48 @@ def contacts_from_local(frame: Frame, local: LocalFrame, *, check_distance: bool
                          f"timestep {frame.timestep}", where)
     i = frame.index_of(local.id1, src, where)
     j = frame.index_of(local.id2, src, where)
-    if np.any(i == j):
-        raise InputError(src, f"contact of particle id {int(local.id1[i == j][0])} with itself", where)
+    thin = thin_cell(frame.box, frame.radii) is not None
+    same = i == j
+    if np.any(same) and not thin:
+        raise InputError(src, f"contact of particle id {int(local.id1[same][0])} with itself", where)
     rij = frame.box.minimum_image(frame.positions[i] - frame.positions[j])
     d2 = np.einsum("ij,ij->i", rij, rij)
     d = np.sqrt(d2)
     rs = frame.radii[i] + frame.radii[j]
+    # LIGGGHTS writes the dump's box bounds with %g (6 digits): a separation across the
+    # periodic boundary carries that rounding, so the overlap check allows for it
+    tol_overlap = 1e-6 * rs + 1e-5 * float(np.max(frame.box.lengths)) if d.size else rs
+    other = same.copy()  # rows through a further image, or of a particle and its own image
+    extra = 0
+    if thin:
+        listed = tol = None
+        if local.dist is not None:
+            listed, tol = local.dist, 1e-6 * rs
+        elif local.overlap is not None:
+            listed, tol = rs - local.overlap, tol_overlap
+        extra = None
+        if listed is not None and check_distance and d.size:
+            idx = np.flatnonzero(same | (np.abs(d - listed) > tol))
+            if idx.size:
+                dimg = _other_image_distance(frame.box, rij[idx], listed[idx], tol[idx])
+                hit = np.abs(dimg - listed[idx]) <= tol[idx]
+                other[idx] = hit
+                extra = int(np.count_nonzero(hit & (dimg < rs[idx])))
+            else:
+                extra = 0
     if check_distance and local.dist is not None and d.size:
-        bad = np.abs(d - local.dist) > 1e-6 * rs
+        bad = (np.abs(d - local.dist) > 1e-6 * rs) & ~other
         if np.any(bad):
             k = int(np.flatnonzero(bad)[0])
             raise InputError(src, f"contact distance {local.dist[k]:.6g} of ids {int(local.id1[k])}-{int(local.id2[k])} "
                              f"disagrees with the atom positions ({d[k]:.6g}): frames do not match", where)
     if check_distance and local.overlap is not None and d.size:
-        # LIGGGHTS writes the dump's box bounds with %g (6 digits): a separation across the
-        # periodic boundary carries that rounding, so the check allows for it
-        tol = 1e-6 * rs + 1e-5 * float(np.max(frame.box.lengths))
-        bad = np.abs((rs - d) - local.overlap) > tol
+        bad = (np.abs((rs - d) - local.overlap) > tol_overlap) & ~other
         if np.any(bad):
             k = int(np.flatnonzero(bad)[0])
             raise InputError(src, f"contact overlap {local.overlap[k]:.6g} of ids {int(local.id1[k])}-{int(local.id2[k])} "
                              f"disagrees with the atom positions ({rs[k] - d[k]:.6g}): frames do not match", where)
-    touch = d2 < rs * rs  # the same test as the position path (and LAMMPS)
+    touch = (d2 < rs * rs) & ~other  # the same test as the position path (and LAMMPS)
     # drop repeated rows of the same unordered pair (a sort finds whether there are any)
     key = np.minimum(i, j) * np.int64(frame.n) + np.maximum(i, j)
     sk = np.sort(key[touch])
@@ -235,4 +332,34 @@ def contacts_from_local(frame: Frame, local: LocalFrame, *, check_distance: bool
         # (repulsive positive, as LAMMPS's pair/local ``force``)
         fn = np.einsum("ij,ij->i", local.fn_vec[keep], rij[keep]) / d[keep]
     ft = None if local.ft is None else local.ft[keep]
-    return Contacts(i[keep].astype(np.int64), j[keep].astype(np.int64), rij[keep], fn, ft)
+    return Contacts(i[keep].astype(np.int64), j[keep].astype(np.int64), rij[keep], fn, ft, extra)
+
+
+def _other_image_distance(box: Box, v: np.ndarray, want: np.ndarray, tol: np.ndarray) -> np.ndarray:
+    """For each minimum-image separation v (M, 3), the length of its image v − h m, m ≠ 0
+    along periodic dimensions, that comes closest to ``want`` (M,).
+
+    Every image no longer than R = max(want + tol) is tried, so every image that matches
+    ``want`` within ``tol`` is: for such an image x, m = s(v) − s(x) in fractional
+    coordinates, and |s_k(y)| ≤ |y| / w_k (w_k the perpendicular width), so
+    |m_k| ≤ (|v| + R) / w_k."""
+    per = box.periodic
+    v = np.asarray(v, dtype=np.float64)
+    reach = float(np.max(want + tol)) * (1.0 + 1e-9)
+    vmax = float(np.sqrt(np.max(np.einsum("ij,ij->i", v, v))))
+    w = box.perpendicular_widths
+    kmax = np.where(per, np.floor((vmax + reach) / w * (1.0 + 1e-9)), 0.0).astype(np.int64)
+    grid = np.array(np.meshgrid(*[np.arange(-k, k + 1) for k in kmax], indexing="ij"),
+                    dtype=np.float64).reshape(3, -1).T
+    grid = grid[np.any(grid != 0, axis=1)]
+    out = np.full(v.shape[0], np.inf)
+    if grid.shape[0] == 0:
+        return out
+    lat = transform(grid, box.h)
+    step = max(1, (1 << 20) // lat.shape[0])
+    for a in range(0, v.shape[0], step):
+        x = v[a:a + step, None, :] - lat[None]
+        dist = np.sqrt(np.einsum("ijk,ijk->ij", x, x))
+        best = np.argmin(np.abs(dist - want[a:a + step, None]), axis=1)
+        out[a:a + step] = dist[np.arange(dist.shape[0]), best]
+    return out

@@ -176,10 +176,15 @@ def test_minimum_image_triclinic(boundary, dr, expected):
 
 def test_lattice_shift_counts_images_in_periodic_dimensions_only():
     b = Box.from_lammps([0, 0, 0], [10, 10, 10], (3.0, -4.0, 2.0), ("pp", "pp", "fm"))
-    n = np.array([[1.0, -2.0, 3.0], [0.0, 0.0, 0.0], [-1.0, 1.0, -1.0]])
+    n = np.array([[1.0, -2.0, 0.0], [0.0, 0.0, 0.0], [-1.0, 1.0, 0.0]])
     small = np.array([[0.1, 0.2, -0.3], [0.4, -0.1, 0.2], [-0.2, 0.3, 0.1]])
     got = b.lattice_shift(small + transform(n, b.h))
-    assert_array_equal(got, n * [1, 1, 0])
+    assert_array_equal(got, n)
+    # across the fixed z faces nothing is subtracted along z: dr = small + c keeps its
+    # z = 10 + 0.1 whatever the tilt of c = (-4, 2, 10)
+    dr = small[:1] + b.h[:, 2]
+    assert b.lattice_shift(dr)[0, 2] == 0.0
+    assert b.minimum_image(dr)[0, 2] == dr[0, 2]
 
 
 def test_minimum_image_keeps_small_separations_exact():
@@ -209,15 +214,117 @@ def test_minimum_image_is_the_shortest_image_for_short_vectors(seed):
     assert_allclose(b.minimum_image(dr), short, rtol=0, atol=1e-12)
 
 
-@pytest.mark.xfail(strict=True, raises=AssertionError,
-                   reason="Box.minimum_image rounds fractional coordinates: in a tilted cell that is the "
-                   "minimum image only for vectors shorter than half the smallest perpendicular width. "
-                   "(0.6, 0.4, 0) in a unit cell with xy = 0.5 is returned as is, but "
-                   "(0.6, 0.4, 0) - a = (-0.4, 0.4, 0) is shorter (0.566 < 0.721)")
 def test_minimum_image_of_a_long_vector_in_a_tilted_cell():
+    # unit cell with xy = 0.5: (0.6, 0.4, 0) rounds to itself (|.| = 0.721), but
+    # (0.6, 0.4, 0) - a = (-0.4, 0.4, 0) is shorter (0.566), and no other image is
     b = Box.from_lammps([0, 0, 0], [1, 1, 1], (0.5, 0.0, 0.0))
     got = b.minimum_image(np.array([[0.6, 0.4, 0.0]]))
-    assert_allclose(np.linalg.norm(got), np.hypot(0.4, 0.4), rtol=1e-12, atol=0)
+    assert_allclose(got, [[-0.4, 0.4, 0.0]], rtol=0, atol=1e-15)
+    assert_array_equal(b.lattice_shift(np.array([[0.6, 0.4, 0.0]])), [[1.0, 0.0, 0.0]])
+    assert_allclose(b.minimum_image(np.array([0.6, 0.4, 0.0])), [-0.4, 0.4, 0.0], rtol=0, atol=1e-15)
+
+
+def _brute_force_images(b: Box, dr: np.ndarray, k: int) -> np.ndarray:
+    """Shortest of dr - h (n0 + n) over every n in [-k, k]^3 (0 along non-periodic
+    dimensions), n0 the rounded least-squares coordinates of dr on the periodic edges;
+    checks that no answer sits on the search box's edge, where a shorter image might lie
+    outside."""
+    ranges = [np.arange(-k, k + 1) if p else np.array([0]) for p in b.periodic]
+    grid = np.array(np.meshgrid(*ranges, indexing="ij"), dtype=float).reshape(3, -1).T
+    lat = grid @ b.h.T
+    n0 = np.zeros_like(dr)
+    n0[:, b.periodic] = np.rint(np.linalg.lstsq(b.h[:, b.periodic], dr.T, rcond=None)[0].T)
+    start = dr - n0 @ b.h.T
+    out = np.empty_like(dr)
+    for a in range(0, dr.shape[0], 50):
+        cand = start[a:a + 50, None, :] - lat[None]
+        best = np.argmin(np.einsum("ijk,ijk->ij", cand, cand), axis=1)
+        assert np.all(np.abs(grid[best]) < k), "search box too small for the brute force"
+        out[a:a + 50] = cand[np.arange(cand.shape[0]), best]
+    return out
+
+
+def _check_against_brute_force(b: Box, dr: np.ndarray, k: int) -> None:
+    got = b.minimum_image(dr)
+    want = _brute_force_images(b, dr, k)
+    assert_allclose(np.linalg.norm(got, axis=1), np.linalg.norm(want, axis=1), rtol=1e-12, atol=1e-12)
+    # the answer is an image of dr, through an integer shift along periodic dimensions only
+    n = b.lattice_shift(dr)
+    assert_array_equal(n, np.rint(n))
+    assert np.all(n[:, ~b.periodic] == 0)
+    assert_allclose(dr - n @ b.h.T, got, rtol=0, atol=1e-12 * (1 + np.abs(dr).max()))
+    # lattice vectors without a z component leave z alone (a, b of a restricted triclinic cell)
+    lat_z = b.h[2, b.periodic]
+    if np.all(lat_z == 0):
+        assert_array_equal(got[:, 2], dr[:, 2])
+
+
+STRONG_BOUNDARIES = [("pp", "pp", "pp"), ("pp", "pp", "fm"), ("fm", "pp", "pp"), ("pp", "fm", "fm")]
+
+
+@pytest.mark.parametrize("seed", range(6))
+@pytest.mark.parametrize("boundary", STRONG_BOUNDARIES)
+def test_minimum_image_equals_brute_force_in_strongly_tilted_cells(seed, boundary):
+    # edges 0.5 to 6 (anisotropic), tilts up to 1.5 edges (beyond LAMMPS's half-edge
+    # limit), vectors anywhere within a few cells
+    rng = np.random.default_rng(100 + seed)
+    L = rng.uniform(0.5, 6.0, 3)
+    tilt = rng.uniform(-1.5, 1.5, 3) * L[[0, 0, 1]]
+    b = Box.from_lammps([0, 0, 0], L, tilt, boundary)
+    dr = rng.uniform(-1, 1, (300, 3)) * 2.5 * np.abs(b.h).sum(axis=1)
+    _check_against_brute_force(b, dr, 12)
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_minimum_image_equals_brute_force_in_general_thin_cells(seed):
+    # a general (rotated, not upper-triangular) cell, one edge 5 to 20 times shorter
+    rng = np.random.default_rng(200 + seed)
+    L = np.array([rng.uniform(1, 4), rng.uniform(1, 4), rng.uniform(0.2, 0.4)])
+    tilt = rng.uniform(-1.0, 1.0, 3) * L[[0, 0, 1]]
+    q, _ = np.linalg.qr(rng.normal(size=(3, 3)))
+    b = Box(h=q @ Box.from_lammps([0, 0, 0], L, tilt).h)
+    dr = rng.normal(size=(300, 3)) * 3.0
+    _check_against_brute_force(b, dr, 12)
+
+
+def test_minimum_image_in_the_cell_of_a_stress_controlled_run():
+    # the cell a stress-controlled run (N = 200, P = 1e-2) ended in: widths 8.06, 2.18,
+    # 1.79 against edges 40.8, 8.9, 8.2; rounding missed 53 of its 596 contacts
+    b = Box.from_lammps([0, 0, 0], [40.8431469, 2.29012566, 1.78932938], (-8.6050019, 7.99120785, -0.58061076))
+    rng = np.random.default_rng(3)
+    s = rng.random((400, 3)) - rng.random((400, 3))
+    _check_against_brute_force(b, s @ b.h.T, 8)
+    # a contact of length ~1 across the faces, in every stored image of its two ends
+    v = np.array([0.3, -0.5, 0.8])
+    v *= 0.997 / np.linalg.norm(v)
+    n = rng.integers(-2, 3, (50, 3)).astype(float)
+    got = b.minimum_image(v + n @ b.h.T)
+    assert_allclose(got, np.broadcast_to(v, got.shape), rtol=0, atol=1e-12)
+
+
+@pytest.mark.parametrize("whole", [7, -40, 1000])
+def test_minimum_image_does_not_depend_on_how_the_lattice_is_written(whole):
+    # b' = b + whole * a spans the same lattice as b: a cell tilted by many edges has the
+    # minimum images of the untilted one (found there by brute force)
+    rng = np.random.default_rng(whole % 97)
+    L = np.array([1.3, 0.9, 0.7])
+    tilt = np.array([0.31, -0.2, 0.25])
+    plain = Box.from_lammps([0, 0, 0], L, tilt)
+    skew = Box.from_lammps([0, 0, 0], L, (tilt[0] + whole * L[0], tilt[1], tilt[2]))
+    dr = rng.uniform(-4, 4, (300, 3))
+    got = skew.minimum_image(dr)
+    want = _brute_force_images(plain, dr, 10)
+    assert_allclose(np.linalg.norm(got, axis=1), np.linalg.norm(want, axis=1), rtol=1e-9, atol=1e-9)
+
+
+def test_minimum_image_keeps_precision_on_the_search_path():
+    # unit cell with xy = 0.5: rounding takes (0.6, 0.4, 3) to (0.6, 0.4, 0), the search to
+    # (0.6, 0.4, 3) - a - 3c. Each subtraction is exact in floating point (Sterbenz), so a
+    # result taken from the Cartesian difference is exact to the last bit.
+    b = Box.from_lammps([0, 0, 0], [1, 1, 1], (0.5, 0.0, 0.0))
+    dr = np.array([[0.6 + 1e-13, 0.4 - 3e-14, 3.0 + 2e-15]])
+    assert_array_equal(b.lattice_shift(dr), [[1.0, 0.0, 3.0]])
+    assert_array_equal(b.minimum_image(dr), [[dr[0, 0] - 1.0, dr[0, 1], dr[0, 2] - 3.0]])
 
 
 def test_wrap_puts_positions_in_the_cell_along_periodic_dimensions():
