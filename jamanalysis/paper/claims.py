@@ -175,8 +175,8 @@ def _iii_cycles(data: PaperData, q):
     if not cs:
         return _absent("4") + (RULE_TEXT["trend"],)
     res = {k: trend(v["points"], +1) for k, v in cs.items()}
-    ev = {"series": [{"series": series_name(k), "x": "n_cycle", "points": _pts(v["points"]), "reason": res[k][1]}
-                     for k, v in cs.items()]}
+    ev = {"series": [{"series": series_name(k), "x": "n_cycle", "points": _pts(v["points"])} for k, v in cs.items()],
+          "reasons": {series_name(k): r[1] for k, r in res.items()}}
     return _combine([r[0] for r in res.values()]), ev, RULE_TEXT["trend"] + " (phi increasing with N_cycle)"
 
 
@@ -313,7 +313,7 @@ def _drag_rest(data: PaperData, q):
         return _absent("7") + (rule,)
     s = series(pks, "drag", q)
     ev = {"series": _ser(s, "drag"), "spreads": []}
-    vs = []
+    vs, why = [], []
     for k, pts in s.items():
         good = [p for p in pts if p.mean is not None]
         if len(good) < 2:
@@ -323,10 +323,21 @@ def _drag_rest(data: PaperData, q):
         from .rules import sigma
 
         sg = sigma(lo, hi)
-        ev["spreads"].append({"series": series_name(k), "spread": spread, "sigma": sg})
-        vs.append(HOLDS if spread <= 0.01 else (FAILS if spread - 0.01 > K * sg else INCONCLUSIVE))
-    if not vs:
-        ev["reason"] = "no pressure with runs at two or more drags"
+        name = series_name(k)
+        ev["spreads"].append({"series": name, "spread": spread, "sigma": sg})
+        if spread <= 0.01:
+            vs.append(HOLDS)
+            why.append(f"{name}: spread {spread:.4f} <= 0.01")
+        elif lo.std is None or hi.std is None:
+            vs.append(INCONCLUSIVE)
+            why.append(f"{name}: spread {spread:.4f} > 0.01, but a single seed per point: the scatter is unknown")
+        elif spread - 0.01 > K * sg:
+            vs.append(FAILS)
+            why.append(f"{name}: spread {spread:.4f} exceeds 0.01 by more than {K:g} combined sigma ({sg:.4f})")
+        else:
+            vs.append(INCONCLUSIVE)
+            why.append(f"{name}: spread {spread:.4f} > 0.01 within {K:g} combined sigma ({sg:.4f})")
+    ev["reason"] = "; ".join(why) if why else "no pressure with runs at two or more drags"
     return _combine(vs), ev, rule
 
 
@@ -347,6 +358,39 @@ def _fslide(data: PaperData, q):
     pts.sort(key=lambda p: p.x)
     v, why = trend(pts, -1)
     return v, {"points": [{**d, "params": p.params} for d, p in zip(_pts(pts), pts)], "reason": why}, rule
+
+
+def near_coulomb(record: dict | None, threshold: float = 0.94) -> float | None:
+    """The fraction of backbone contacts with ξ = F_s/μ_s F_n above ``threshold`` (the sum of
+    the mobilization histogram's bins whose left edge is at least ``threshold``)."""
+    m = (record or {}).get("mobilization") or {}
+    edges, p = m.get("edges"), m.get("p")
+    if not edges or not p:
+        return None
+    vals = [pi for e, pi in zip(edges[:-1], p) if e >= threshold - 1e-12 and pi is not None]
+    return float(sum(vals)) if vals else None
+
+
+@claim("near_coulomb_rises_as_P_falls_from_rest", "8A",
+       "From rest, contacts near the Coulomb criterion (xi > 0.94) become more likely as the pressure decreases.")
+def _near_coulomb(data: PaperData, q):
+    rule = RULE_TEXT["trend"] + " (the fraction of backbone contacts with xi >= 0.94 decreasing with P, runs from rest)"
+    pks = [pk for pk in data.figure("8") if pk.params.get("method") == "I" and not pk.params.get("kinetic")]
+    if not pks:
+        return _absent("8") + (rule,)
+    by: dict[float, list[float]] = {}
+    for pk in pks:
+        v = near_coulomb(pk.record)
+        if v is not None:
+            by.setdefault(float(pk.params["pressure"]), []).append(v)
+    pts = []
+    for pr in sorted(by):
+        v = by[pr]
+        m = sum(v) / len(v)
+        sd = math.sqrt(sum((a - m) ** 2 for a in v) / (len(v) - 1)) if len(v) > 1 else None
+        pts.append(Point(pr, m, sd, len(v), len(v), len(v)))
+    v, why = trend(pts, -1)
+    return v, {"points": _pts(pts), "reason": why}, rule
 
 
 # ------------------------------------------------------------------------------ Z everywhere

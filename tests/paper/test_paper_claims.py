@@ -138,3 +138,35 @@ def test_paper_figures_are_drawn_from_the_blocks(tmp_path):
     cap = {f.name: f.caption for f in figs}
     assert cap["fig3A"].startswith("Fig. 3A")
     assert (figdir / "fig3A.png").stat().st_size > 1000
+
+
+def test_drag_effect_from_rest_needs_the_scatter_to_fail():
+    pks, blocks = [], {}
+    for drag, phi in ((0.0, 0.60), (1.0, 0.62)):
+        p, b = family("fig7-inset", {1e-3: phi, 1e-2: phi + 0.02}, seeds=(1,), method="I", kinetic=0.0, drag=drag)
+        pks += p
+        blocks.update(b)
+    c = verdicts(PaperData(pks, blocks))["drag_small_effect_from_rest"]
+    assert c["verdict"] == "inconclusive" and "single seed" in c["evidence"]["reason"], c
+    pks, blocks = [], {}
+    for drag, phi in ((0.0, 0.60), (1.0, 0.62)):
+        p, b = family("fig7-inset", {1e-3: phi, 1e-2: phi + 0.02}, method="I", kinetic=0.0, drag=drag)
+        pks += p
+        blocks.update(b)
+    assert verdicts(PaperData(pks, blocks))["drag_small_effect_from_rest"]["verdict"] == "fails"
+    pks, blocks = [], {}
+    for drag, phi in ((0.0, 0.600), (1.0, 0.605)):
+        p, b = family("fig7-inset", {1e-3: phi, 1e-2: phi + 0.02}, method="I", kinetic=0.0, drag=drag)
+        pks += p
+        blocks.update(b)
+    assert verdicts(PaperData(pks, blocks))["drag_small_effect_from_rest"]["verdict"] == "holds"
+
+
+def test_near_coulomb_fraction_from_the_histogram():
+    from jamanalysis.paper.claims import near_coulomb
+
+    edges = [round(0.01 * k, 2) for k in range(100)] + [1.0]
+    p = [0.0] * 100
+    p[94], p[99], p[10] = 0.05, 0.02, 0.93  # bins [0.94, 0.95), [0.99, 1], [0.10, 0.11)
+    assert near_coulomb({"mobilization": {"edges": edges, "p": p}}) == pytest.approx(0.07)
+    assert near_coulomb({"mobilization": None}) is None
