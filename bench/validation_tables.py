@@ -78,10 +78,10 @@ def _fig_order(b: str):
 def claims_table(claims: list[dict]) -> str:
     from jamanalysis.paper.page import claim_reason
 
-    out = ["| id | figure | verdict | why |", "|---|---|---|---|"]
+    out = ["| id | figure | verdict (φ) | why | verdict on φ_all |", "|---|---|---|---|---|"]
     for c in claims:
         why = claim_reason(c).replace("|", "/")
-        out.append(f"| `{c['id']}` | {c['figure']} | **{c['verdict']}** | {why} |")
+        out.append(f"| `{c['id']}` | {c['figure']} | **{c['verdict']}** | {why} | {c.get('verdict_phi_all', '–')} |")
     tally = {v: sum(c["verdict"] == v for c in claims) for v in ("holds", "fails", "inconclusive")}
     out.append(f"\n{tally['holds']} hold, {tally['fails']} fail, {tally['inconclusive']} inconclusive.")
     return "\n".join(out)

@@ -137,6 +137,13 @@ def write_paper(out: str | os.PathLike, *, runs, rattlers: str | None = None, fi
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
     claims = evaluate(data, "phi")
+    # the same rules on phi_all (every particle): the paper's quoted phi values sit there
+    # (docs/validation.md), so both verdicts are shown
+    from .page import claim_reason
+
+    for c, c_all in zip(claims, evaluate(data, "phi_all")):
+        c["verdict_phi_all"] = c_all["verdict"]
+        c["reason_phi_all"] = claim_reason(c_all)
     blocks: dict[str, dict] = {}
     for r in runs:
         for b in r.blocks:

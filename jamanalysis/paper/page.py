@@ -48,15 +48,19 @@ def render_paper_html(data: dict) -> str:
     h.append("<h2>Claims</h2>")
     h.append('<p class="note">Each verdict is computed from the runs by the stated rule (σ: standard deviation '
              'over seeds, the paper\'s error bar). <i>inconclusive</i> means the runs cannot decide it at this '
-             'scale; the reason says why.</p>')
+             'scale; the reason says why. φ is without the rattlers of the rule named above; the column '
+             '<i>on φ_all</i> applies the same rule to φ over every particle.</p>')
     h.append('<div class="scroll"><table><thead><tr><th class="l">id</th><th class="l">figure</th>'
-             '<th class="l">claim</th><th class="l">verdict</th><th class="l">why</th><th class="l">rule</th>'
+             '<th class="l">claim</th><th class="l">verdict</th><th class="l">why</th>'
+             '<th class="l">on φ_all</th><th class="l">rule</th>'
              "</tr></thead><tbody>")
     for c in data["claims"]:
         h.append(f'<tr id="claim-{_e(c["id"])}"><td class="l"><code>{_e(c["id"])}</code></td>'
                  f'<td class="l">{_e(c["figure"])}</td><td class="claim">{_e(c["claim"])}</td>'
                  f'<td class="l v-{_e(c["verdict"])}">{_e(c["verdict"])}</td>'
-                 f'<td class="reason">{_e(claim_reason(c))}</td><td class="reason">{_e(c["rule"])}</td></tr>')
+                 f'<td class="reason">{_e(claim_reason(c))}</td>'
+                 f'<td class="l v-{_e(c.get("verdict_phi_all", ""))}" title="{_e(c.get("reason_phi_all", ""))}">'
+                 f'{_e(c.get("verdict_phi_all", "–"))}</td><td class="reason">{_e(c["rule"])}</td></tr>')
     h.append("</tbody></table></div>")
     tally = {v: sum(1 for c in data["claims"] if c["verdict"] == v) for v in ("holds", "fails", "inconclusive")}
     h.append(f'<p class="note">{tally["holds"]} hold, {tally["fails"]} fail, {tally["inconclusive"]} inconclusive.</p>')
