@@ -81,4 +81,8 @@ for name in names:
     check(abs(rec["phi_all"] - summary["phi_all"]) < 1e-12, f"{name}: analyze and summary disagree on phi_all")
     say(f"{name}: method I, N = 40, P = 0.1 (case {stress}): jammed={summary['jammed']} "
         f"phi_all={summary['phi_all']:.4f} Z_all={summary['Z_all']:.3f}")
+for scale in ("tiny", "small", "paper"):  # the presets ship with the package
+    p = subprocess.run([str(JAM), "paper", "--scale", scale, "--dry-run"], capture_output=True, text=True, timeout=300)
+    check(p.returncode == 0 and "estimated cost:" in p.stdout, f"paper --scale {scale} --dry-run: {p.stderr.strip()}")
+    say(f"paper {scale}: " + next(line for line in p.stdout.splitlines() if "runs from" in line))
 say("ok")

@@ -1,4 +1,5 @@
-"""Packing analyses: rattlers, φ, Z, force mobilization, pressure tensors.
+"""Packing analyses: rattlers, φ, Z, force mobilization, pressure tensors; the record also
+carries the fabric tensors of :mod:`jamanalysis.fabric`.
 
 Pure numpy functions underneath, small compute objects on top (parameters in
 ``__init__``, data in ``compute(frame, contacts)`` returning ``self``, results as
@@ -17,8 +18,9 @@ from typing import Callable, Mapping
 
 import numpy as np
 
-from .contacts import Contacts, contacts_from_positions
+from .contacts import Contacts, contacts_from_positions, thin_cell
 from .errors import ParameterError
+from .fabric import fabric_records
 from .frame import Frame
 
 __all__ = [
@@ -379,6 +381,7 @@ class _Result:
     rattler: np.ndarray
     xi: np.ndarray | None
     cascade_note: str | None
+    thin_cell_note: str | None = None
 
 
 class Packing:
@@ -510,6 +513,13 @@ class Packing:
         return self._get().cascade_note
 
     @property
+    def thin_cell_note(self) -> str | None:
+        """str | None: the note of the record's ``notes`` saying that the periodic cell is
+        thinner than twice the largest contact distance (a pair may then touch through two
+        images at once, and is counted once), or None for a cell wide enough."""
+        return self._get().thin_cell_note
+
+    @property
     def pressure_tensor(self) -> dict | None:
         """dict: contact pressure tensor components xx yy zz xy xz yz (None without forces)."""
         return self._field("pressure_tensor")
@@ -521,7 +531,12 @@ def _analyze(frame: Frame, contacts: Contacts | None, mu, min_contacts, slide_to
         contacts = contacts_from_positions(frame)
     n = frame.n
     vol = frame.box.volume
+    if n == 0:
+        return _empty_result(frame, contacts, mu)
     notes = []
+    thin_note = _thin_cell_note(frame, contacts)
+    if thin_note is not None:
+        notes.append(thin_note)
     cascade_note = None
     if min_contacts is None:
         mu_eff = mu
@@ -592,12 +607,64 @@ def _analyze(frame: Frame, contacts: Contacts | None, mu, min_contacts, slide_to
     if contacts.has_forces:
         total = pt + (kt if kt is not None else 0.0)
         rec["pressure"] = float(np.trace(total) / 3.0)
+    # fabric tensors (LAMMPS compute fabric), all contacts and backbone: two vectorised
+    # passes, 7-30 ms for the 9.4e4 contacts of a 25,600-particle frame (measured, quiet to
+    # loaded 2-core machine; reading that frame takes 0.5-0.9 s)
+    rec["fabric"], rec["fabric_backbone"] = fabric_records(contacts, backbone_c)
     rec["min_contacts"] = zmin
     rec["mu"] = mu
     rec["rattler_rounds"] = rat.rounds
     rec["volume"] = vol
+    rec["precision"] = contacts.precision
+    note = _precision_note(contacts.precision, n)
+    if note is not None:
+        notes.append(note)
     rec["notes"] = notes
-    return _Result(rec, z_all, rattler, xi, cascade_note)
+    return _Result(rec, z_all, rattler, xi, cascade_note, thin_note)
+
+
+def _precision_note(precision: dict | None, n: int) -> str | None:
+    """The note on contacts that the written digits cannot decide, or None."""
+    if not precision or not precision.get("ambiguous_pairs"):
+        return None
+    a = precision["ambiguous_pairs"]
+    return (f"the dump's coordinates have {precision['digits']} significant digits (box bounds "
+            f"{precision['box_digits']}): {a} pair(s) lie within that rounding of contact, so whether "
+            f"they touch is not decided by the file; n_contacts may differ from the simulation's by up "
+            f"to {a} and Z_all by up to {2 * a / n:.3g} (dump_modify format float %.17g writes every digit)")
+
+
+def _empty_result(frame: Frame, contacts: Contacts, mu) -> _Result:
+    """The record of a frame with no particles (LAMMPS writes one before a pour inserts
+    any): its counts 0, every measured field null, and a note."""
+    keys = ("timestep", "n_particles", "n_contacts", "n_rattlers", "rattler_fraction", "rattler_cascade",
+            "rattler_rule", "phi", "phi_all", "Z", "Z_all", "f_slide", "mobilization", "pressure",
+            "pressure_tensor", "kinetic_pressure_tensor", "fabric", "fabric_backbone", "min_contacts", "mu",
+            "rattler_rounds", "volume", "precision", "notes")
+    rec = dict.fromkeys(keys)
+    rec.update(timestep=int(frame.timestep), n_particles=0, n_contacts=0, mu=mu, volume=frame.box.volume,
+               precision=contacts.precision,
+               notes=[f"timestep {int(frame.timestep)}: the frame has no particles; its measured fields are null"])
+    e = np.zeros(0, dtype=bool)
+    return _Result(rec, np.zeros(0, dtype=np.int64), e, None, None, None)
+
+
+def _thin_cell_note(frame: Frame, contacts: Contacts) -> str | None:
+    """The note on a periodic cell thinner than twice the largest contact distance, or None."""
+    thin = thin_cell(frame.box, frame.radii)
+    if thin is None:
+        return None
+    w, d = thin
+    extra = contacts.extra_images
+    if extra is None:
+        found = "whether any pair here does is not known"
+    elif extra == 0:
+        found = "no pair here does"
+    else:
+        found = (f"{extra} such contact(s) through a further image (or of a particle with its own "
+                 f"image) are left out of n_contacts, Z and every sum over contacts")
+    return (f"periodic cell thinner than twice the largest contact distance (perpendicular width {w:.6g} "
+            f"< 2 x {d:.6g}): a pair touching through two periodic images at once is counted once; {found}")
 
 
 def analyze(frame: Frame, contacts: Contacts | None = None, *, mu: float | None = None,

@@ -19,7 +19,7 @@ import numpy as np
 from .box import Box, transform
 from .errors import InputError
 from .frame import Frame
-from .io.dump import LocalFrame
+from .io.dump import DumpPrecision, LocalFrame
 
 __all__ = ["Contacts", "contacts_from_positions", "contacts_from_local", "ghost_images", "thin_cell"]
 
@@ -45,6 +45,12 @@ class Contacts:
         cell thinner than twice the largest contact distance (:func:`thin_cell`), 0 in any
         other; ``None`` where not known (contacts built elsewhere, a contact dump of a thin
         cell without distances).
+    precision
+        How far the written numbers decide the contacts, when built with a
+        :class:`~jamanalysis.io.dump.DumpPrecision`: ``digits`` and ``box_digits`` as written,
+        ``ambiguous_pairs`` the pairs with | |r_ij| − (R_i + R_j) | within the rounding's
+        band (they may touch in the exact numbers and not in the written ones, or the other
+        way round); ``None`` otherwise.
     """
 
     i: np.ndarray
@@ -53,6 +59,7 @@ class Contacts:
     fn: np.ndarray | None = None
     ft: np.ndarray | None = None
     extra_images: int | None = None
+    precision: dict | None = None
 
     @property
     def n(self) -> int:
@@ -156,9 +163,31 @@ def thin_cell(box: Box, radii: np.ndarray) -> tuple[float, float] | None:
     return (w, d_max) if w < 2.0 * d_max else None
 
 
-def contacts_from_positions(frame: Frame) -> Contacts:
+def _empty(precision: DumpPrecision | None) -> Contacts:
+    e = np.zeros(0, dtype=np.int64)
+    return Contacts(e, e.copy(), np.zeros((0, 3)), extra_images=0,
+                    precision=None if precision is None else precision.record(0))
+
+
+def _ambiguous(frame: Frame, i, j, rij, d, rs, precision: DumpPrecision, band_max: float) -> int:
+    """How many of the pairs (i, j) (separations ``rij``, lengths ``d``, contact distances
+    ``rs``) lie within the rounding band of contact: | d − rs | <= band of the pair."""
+    near = np.flatnonzero(np.abs(d - rs) <= band_max)
+    if near.size == 0:
+        return 0
+    ii, jj = i[near], j[near]
+    band = precision.pair_band(frame.box, frame.positions[ii], frame.positions[jj], frame.radii[ii],
+                               frame.radii[jj], rij[near])
+    return int(np.count_nonzero(np.abs(d[near] - rs[near]) <= band))
+
+
+def contacts_from_positions(frame: Frame, *, precision: DumpPrecision | None = None) -> Contacts:
     """All touching pairs (|r_ij| < R_i + R_j) of a frame, minimum image along periodic
     dimensions.
+
+    With ``precision`` (the digits the frame was written with), the pairs that the rounding
+    cannot decide are counted too (:attr:`Contacts.precision`): the search then reaches
+    the largest rounding band beyond contact.
 
     Neighbour search: positions are wrapped, periodic images within the largest contact
     distance of each face are added as ghosts, and a k-d tree (scipy's ``cKDTree``, which
@@ -170,7 +199,13 @@ def contacts_from_positions(frame: Frame) -> Contacts:
     """
     box = frame.box
     n = frame.n
+    if n == 0:
+        return _empty(precision)
     cutoff = 2.0 * float(frame.radii.max())
+    band_max = 0.0
+    if precision is not None:
+        band_max = precision.max_band(box, frame.positions, frame.radii, cutoff)
+        cutoff += band_max
     widths = box.perpendicular_widths
     per = box.periodic
     thin = thin_cell(box, frame.radii) is not None
@@ -187,14 +222,18 @@ def contacts_from_positions(frame: Frame) -> Contacts:
     del s
     pts = np.concatenate([wrapped, wrapped[g_src] + transform(g_shift, box.h)])
     del wrapped
-    from scipy.spatial import cKDTree  # imported here: the contact-dump path does not need it
+    # imported here: the contact-dump path does not need it. A compiled cell-list search
+    # (numba, cache=True) was measured on the 409,600-particle benchmark frame (loaded
+    # 2-core machine, same run): 0.37-0.49 s against 0.42-0.60 s for this tree's build and
+    # query_pairs, but importing numba and loading its cached kernel took 0.6 + 0.5 s
+    # against 0.12-0.26 s for scipy.spatial: the tree stays.
+    from scipy.spatial import cKDTree
 
     tree = cKDTree(pts, balanced_tree=False, compact_nodes=False)
     pairs = tree.query_pairs(cutoff, output_type="ndarray")  # each with a < b
     del tree, pts
     if pairs.shape[0] == 0:
-        e = np.zeros(0, dtype=np.int64)
-        return Contacts(e, e.copy(), np.zeros((0, 3)), extra_images=0)
+        return _empty(precision)
     a, b = pairs[:, 0], pairs[:, 1]
     # originals come first, so a is the original whenever one of the two is. A pair with a
     # ghost appears twice (i with an image of j, j with an image of i): keep it once.
@@ -204,17 +243,17 @@ def contacts_from_positions(frame: Frame) -> Contacts:
     if thin:
         w = np.zeros((n, 3))
         w[:, per] = wrap
-        return _thin_cell_touching(frame, a, b, sb, ghost, g_shift, w)
+        return _thin_cell_touching(frame, a, b, sb, ghost, g_shift, w, precision, band_max)
     keep = (a < n) & (~ghost | (a < sb))
     i = a[keep].astype(np.int64)
     j = sb[keep].astype(np.int64)
     del pairs, a, b, sb, keep, ghost
-    c = _touching(frame, i, j)
+    c = _touching(frame, i, j, precision=precision, band_max=band_max)
     c.extra_images = 0  # two images of a particle are at least 2 cutoffs apart: one can touch
     return c
 
 
-def _thin_cell_touching(frame: Frame, a, b, sb, ghost, g_shift, wrap) -> Contacts:
+def _thin_cell_touching(frame: Frame, a, b, sb, ghost, g_shift, wrap, precision=None, band_max=0.0) -> Contacts:
     """Contacts among the k-d tree's candidates in a thin cell, where a pair may touch
     through several images (each a candidate of its own) and a particle its own image.
 
@@ -231,6 +270,9 @@ def _thin_cell_touching(frame: Frame, a, b, sb, ghost, g_shift, wrap) -> Contact
     d = frame.positions[a] - frame.positions[sb] - transform(k, frame.box.h)
     rs = frame.radii[a] + frame.radii[sb]
     touch = np.einsum("ij,ij->i", d, d) < rs * rs
+    ambiguous = None
+    if precision is not None:  # each image a pair of its own: the band counts it through its k
+        ambiguous = _ambiguous(frame, a, sb, d, np.sqrt(np.einsum("ij,ij->i", d, d)), rs, precision, band_max)
     # a particle touching its image at +L also touches the one at −L: found from both ends
     n_self = int(np.count_nonzero(touch & (a == sb))) // 2
     pair = touch & (a != sb)
@@ -239,22 +281,31 @@ def _thin_cell_touching(frame: Frame, a, b, sb, ghost, g_shift, wrap) -> Contact
     first = np.sort(first)
     c = _touching(frame, a[pair][first].astype(np.int64), sb[pair][first].astype(np.int64))
     c.extra_images = int(np.sum(count - 1)) + n_self
+    if precision is not None:
+        c.precision = precision.record(ambiguous)
     return c
 
 
-def _touching(frame: Frame, i: np.ndarray, j: np.ndarray, fn=None, ft=None) -> Contacts:
+def _touching(frame: Frame, i: np.ndarray, j: np.ndarray, fn=None, ft=None, precision=None,
+              band_max: float = 0.0) -> Contacts:
     """Contacts among candidate pairs: |r_ij| < R_i + R_j (strict, as LAMMPS), with r_ij the
-    float64 minimum image of the frame's positions (the same arithmetic for every path)."""
+    float64 minimum image of the frame's positions (the same arithmetic for every path);
+    with ``precision``, the candidates within the rounding band of contact counted."""
     rij = frame.box.minimum_image(frame.positions[i] - frame.positions[j])
     rs = frame.radii[i] + frame.radii[j]
-    touch = np.einsum("ij,ij->i", rij, rij) < rs * rs
+    d2 = np.einsum("ij,ij->i", rij, rij)
+    touch = d2 < rs * rs
+    rec = None
+    if precision is not None:
+        rec = precision.record(_ambiguous(frame, i, j, rij, np.sqrt(d2), rs, precision, band_max))
     if touch.all():
-        return Contacts(i, j, rij, fn, ft)
+        return Contacts(i, j, rij, fn, ft, precision=rec)
     return Contacts(i[touch], j[touch], rij[touch], None if fn is None else fn[touch],
-                    None if ft is None else ft[touch])
+                    None if ft is None else ft[touch], precision=rec)
 
 
-def contacts_from_local(frame: Frame, local: LocalFrame, *, check_distance: bool = True) -> Contacts:
+def contacts_from_local(frame: Frame, local: LocalFrame, *, check_distance: bool = True,
+                        precision: DumpPrecision | None = None) -> Contacts:
     """Contacts listed in a local dump frame, with separations from the atom frame.
 
     Rows with |r_ij| ≥ R_i + R_j are dropped (``pair/local`` lists every neighbour within
@@ -267,11 +318,19 @@ def contacts_from_local(frame: Frame, local: LocalFrame, *, check_distance: bool
     image: such rows (told apart by their distance, when the dump has ``dist`` or the
     overlap) are left out of the list, as the position path leaves them out, and counted in
     :attr:`Contacts.extra_images` when touching.
+
+    With ``precision`` (the digits the atom frame was written with), the listed rows that
+    the rounding of the positions cannot decide are counted (:attr:`Contacts.precision`).
     """
     src, where = local.source, local.where
     if local.timestep != frame.timestep:
         raise InputError(src, f"contact frame timestep {local.timestep} does not match atom frame "
                          f"timestep {frame.timestep}", where)
+    if frame.n == 0:
+        if local.n:
+            raise InputError(src, f"contact names unknown particle id {int(local.id1[0])} "
+                             "(the atom frame has no atoms)", where)
+        return _empty(precision)
     i = frame.index_of(local.id1, src, where)
     j = frame.index_of(local.id2, src, where)
     thin = thin_cell(frame.box, frame.radii) is not None
@@ -303,19 +362,32 @@ def contacts_from_local(frame: Frame, local: LocalFrame, *, check_distance: bool
                 extra = int(np.count_nonzero(hit & (dimg < rs[idx])))
             else:
                 extra = 0
+    if precision is not None and d.size:  # positions written with few digits: their rounding allowed for
+        slack = precision.max_band(frame.box, frame.positions, frame.radii, 2.0 * float(frame.radii.max()))
+    else:
+        slack = 0.0
     if check_distance and local.dist is not None and d.size:
-        bad = (np.abs(d - local.dist) > 1e-6 * rs) & ~other
+        bad = (np.abs(d - local.dist) > np.maximum(1e-6 * rs, slack)) & ~other
         if np.any(bad):
             k = int(np.flatnonzero(bad)[0])
             raise InputError(src, f"contact distance {local.dist[k]:.6g} of ids {int(local.id1[k])}-{int(local.id2[k])} "
                              f"disagrees with the atom positions ({d[k]:.6g}): frames do not match", where)
     if check_distance and local.overlap is not None and d.size:
-        bad = (np.abs((rs - d) - local.overlap) > tol_overlap) & ~other
+        bad = (np.abs((rs - d) - local.overlap) > tol_overlap + slack) & ~other
         if np.any(bad):
             k = int(np.flatnonzero(bad)[0])
             raise InputError(src, f"contact overlap {local.overlap[k]:.6g} of ids {int(local.id1[k])}-{int(local.id2[k])} "
                              f"disagrees with the atom positions ({rs[k] - d[k]:.6g}): frames do not match", where)
     touch = (d2 < rs * rs) & ~other  # the same test as the position path (and LAMMPS)
+    rec = None
+    if precision is not None:
+        band_max = slack
+        if other.any():
+            rows = np.flatnonzero(~other)
+            amb = _ambiguous(frame, i[rows], j[rows], rij[rows], d[rows], rs[rows], precision, band_max)
+        else:
+            amb = _ambiguous(frame, i, j, rij, d, rs, precision, band_max)
+        rec = precision.record(amb)
     # drop repeated rows of the same unordered pair (a sort finds whether there are any)
     key = np.minimum(i, j) * np.int64(frame.n) + np.maximum(i, j)
     sk = np.sort(key[touch])
@@ -332,7 +404,7 @@ def contacts_from_local(frame: Frame, local: LocalFrame, *, check_distance: bool
         # (repulsive positive, as LAMMPS's pair/local ``force``)
         fn = np.einsum("ij,ij->i", local.fn_vec[keep], rij[keep]) / d[keep]
     ft = None if local.ft is None else local.ft[keep]
-    return Contacts(i[keep].astype(np.int64), j[keep].astype(np.int64), rij[keep], fn, ft, extra)
+    return Contacts(i[keep].astype(np.int64), j[keep].astype(np.int64), rij[keep], fn, ft, extra, rec)
 
 
 def _other_image_distance(box: Box, v: np.ndarray, want: np.ndarray, tol: np.ndarray) -> np.ndarray:

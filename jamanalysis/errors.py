@@ -1,9 +1,14 @@
-"""Typed errors. The CLI turns :class:`InputError` into exit code 2 and
-:class:`BackendError` into exit code 3, each as one line on stderr."""
+"""Typed errors. The CLI turns :class:`InputError` into exit code 2,
+:class:`BackendError` into exit code 3 and :class:`WriteError` (the system refused a
+write: disk full, file-size limit, quota, read-only or unwritable place) into exit code 4,
+each as one line on stderr."""
 
 from __future__ import annotations
 
+import errno as _errno
 import os
+from contextlib import contextmanager
+from typing import Iterator
 
 
 class JamError(Exception):
@@ -72,3 +77,72 @@ class BackendError(JamError):
         if engine_line:
             text += f": {engine_line}"
         super().__init__(text)
+
+
+#: What the system says when it refuses a write, in a few words.
+_REFUSALS = {
+    _errno.ENOSPC: "no space left on the device",
+    _errno.EFBIG: "file too large (over the file-size limit, ulimit -f)",
+    _errno.EDQUOT: "disk quota exceeded",
+    _errno.EROFS: "read-only file system",
+    _errno.EACCES: "permission denied",
+    _errno.EPERM: "operation not permitted",
+}
+#: The errno values of a refused write. EACCES and EPERM count only for a write (see
+#: :func:`refused_write`): on a read they are bad input.
+WRITE_ERRNOS = frozenset(_REFUSALS)
+
+
+class WriteError(JamError):
+    """The system refused to write a result (exit code 4): no space left (``ENOSPC``),
+    the file-size limit (``EFBIG``, or an engine killed by ``SIGXFSZ``), a quota
+    (``EDQUOT``), a read-only file system (``EROFS``) or a place without write permission
+    (``EACCES``, ``EPERM``). What was written before stays as it was.
+
+    Parameters
+    ----------
+    path
+        The file or directory that could not be written.
+    message
+        What the system said, in a few words.
+    errno
+        The ``errno`` value, if there is one.
+    """
+
+    def __init__(self, path: str | os.PathLike | None, message: str, errno: int | None = None):
+        self.path = None if path is None else os.fspath(path)
+        self.message = message
+        self.errno = errno
+        super().__init__(str(self))
+
+    def __str__(self) -> str:
+        return f"{self.path}: cannot write: {self.message}" if self.path else f"cannot write: {self.message}"
+
+    @classmethod
+    def from_oserror(cls, exc: OSError, path: str | os.PathLike | None = None) -> "WriteError":
+        """The :class:`WriteError` of ``exc`` (``path``: the file being written; default
+        the file the error names)."""
+        where = path if path is not None else (exc.filename2 or exc.filename)
+        words = _REFUSALS.get(exc.errno) or (exc.strerror or type(exc).__name__).lower()
+        return cls(where, words, exc.errno)
+
+
+def refused_write(exc: BaseException, *, access: bool = True) -> bool:
+    """Whether ``exc`` is the system refusing a write (:data:`WRITE_ERRNOS`; with
+    ``access=False`` a permission error does not count: the caller cannot tell a read from
+    a write)."""
+    if not isinstance(exc, OSError) or exc.errno not in WRITE_ERRNOS:
+        return False
+    return access or exc.errno not in (_errno.EACCES, _errno.EPERM)
+
+
+@contextmanager
+def writing(path: str | os.PathLike) -> Iterator[None]:
+    """While the body writes ``path``, a refused write (:func:`refused_write`) is raised as
+    the :class:`WriteError` naming ``path``; other errors pass unchanged."""
+    try:
+        yield
+    except OSError as e:
+        if refused_write(e):
+            raise WriteError.from_oserror(e, path) from None
+        raise

@@ -200,3 +200,43 @@ def test_no_cascade_no_warning_no_note():
     p, caught = _cascade_warnings(lambda: ja.Packing(mu=0.5, min_contacts=1).compute(f))
     assert caught == [] and p.rattler_cascade is False and p.cascade_note is None
     assert not any("cascade" in n for n in p.record["notes"])
+
+
+# --------------------------------------------------------------------------- thin cells
+def test_thin_cell_is_analysed_and_noted():
+    # the final frame of a stress-controlled LAMMPS run (N = 200, mu = 0.2, P = 1e-2) in a
+    # cell 1.79 thin against d = 1: rounding fractional coordinates missed 53 of its 596
+    # contacts, so the contact dump's distances disagreed with the positions
+    from pathlib import Path
+
+    from jamanalysis.pipeline import iter_frames
+
+    data = Path(__file__).resolve().parent / "data"
+    f, c = next(iter_frames(data / "thin_tilted_cell_atoms.dump.gz", data / "thin_tilted_cell_contacts.dump.gz"))
+    from_dump = ja.Packing(mu=0.2).compute(f, c)
+    from_positions = ja.Packing(mu=0.2).compute(f)
+    for p in (from_dump, from_positions):
+        assert p.record["n_contacts"] == 596 and p.Z_all == pytest.approx(2 * 596 / 200, rel=1e-15)
+        note = p.thin_cell_note
+        assert note in p.record["notes"]
+        assert "width 1.78933 < 2 x 1" in note and "no pair here does" in note
+    assert from_dump.Z == from_positions.Z
+    assert_allclose(from_dump.record["pressure"], 1e-2, rtol=1e-4)  # the run's target pressure
+
+
+def test_thin_cell_note_counts_the_contacts_left_out():
+    # x periodic with L = 1.5, R = 0.5: 0.7 apart one way and 0.8 the other, and each
+    # particle 1.5 from its own image: one pair, one further image contact
+    x = np.array([[0.2, 5.0, 5.0], [0.9, 5.0, 5.0]])
+    f = Frame(0, Box.from_lammps([0, 0, 0], [1.5, 10, 10]), np.array([1, 2]), x, np.full(2, 0.5))
+    rec = ja.analyze(f, mu=0.0, min_contacts=0)
+    assert rec["n_contacts"] == 1
+    (note,) = [n for n in rec["notes"] if "thinner" in n]
+    assert "width 1.5 < 2 x 1" in note and "1 such contact(s)" in note
+    # unknown for contacts that do not say
+    p = ja.Packing(mu=0.0, min_contacts=0).compute(f, Contacts(np.array([0]), np.array([1]), np.array([[-0.7, 0, 0]])))
+    assert "not known" in p.thin_cell_note
+    # a cell wide enough has no such note
+    f.box = Box.from_lammps([0, 0, 0], [2.0, 10, 10])
+    p = ja.Packing(mu=0.0, min_contacts=0).compute(f)
+    assert p.thin_cell_note is None and not any("thinner" in n for n in p.record["notes"])

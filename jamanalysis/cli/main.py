@@ -4,7 +4,9 @@ from __future__ import annotations
 
 import argparse
 import io
+import re
 import sys
+import time
 from pathlib import Path
 
 import numpy as np
@@ -12,7 +14,7 @@ import numpy as np
 from jamanalysis import __version__
 from jamanalysis.cli._args import integer, number
 from jamanalysis._util import atomic_write_text, check_output_path, dumps_json, tune_allocator
-from jamanalysis.errors import BackendError, InputError, ParameterError
+from jamanalysis.errors import BackendError, InputError, ParameterError, WriteError, refused_write
 from jamanalysis.runs.params import RATTLER_RULE_NAMES
 
 PROG = "jamanalyze"
@@ -76,55 +78,147 @@ def cmd_analyze(args) -> int:
         return _analyze_command(args)
 
 
+class _FrameJob:
+    """The analysis of one frame by ``jamanalyze analyze`` (picklable: frames of a
+    trajectory are analysed in worker processes)."""
+
+    def __init__(self, args):
+        self.mu, self.min_contacts, self.slide_tol = args.mu, args.min_contacts, args.slide_tol
+        self.rattlers = args.rattlers
+        self.per_particle, self.structure = bool(args.per_particle), bool(args.structure)
+
+    def __call__(self, frame, contacts):
+        """(record, cascade note, (frame, per-particle table) or None, structure or None)."""
+        from jamanalysis.analysis import Packing
+
+        # a cascade is reported by the command, through the record, not as a Python warning
+        p = Packing(mu=self.mu, min_contacts=self.min_contacts, slide_tol=self.slide_tol,
+                    rattlers=self.rattlers, warn=False).compute(frame, contacts)
+        table = st = None
+        if self.per_particle and frame.n:
+            from jamanalysis.peratom import per_particle_table
+
+            table = (frame, per_particle_table(frame, contacts, p.z, p.rattler, self.mu))
+        if self.structure and frame.n:
+            from jamanalysis.structure import structure
+
+            st = structure(frame)
+        return p.record, p.cascade_note, table, st
+
+
+class _Progress:
+    """Progress of a long trajectory on stderr: nothing in the first 2 s, then a line
+    rewritten in place on a terminal, else a line every 10 s."""
+
+    def __init__(self, stream):
+        self.stream = stream
+        self.tty = stream.isatty()
+        self.start = time.monotonic()
+        self.last = 0.0
+        self.shown = False
+
+    def __call__(self, done: int, timestep: int, fraction: float | None) -> None:
+        now = time.monotonic()
+        if now - self.start < 2.0 or now - self.last < (0.25 if self.tty else 10.0):
+            return
+        self.last = now
+        where = f", {100 * fraction:.0f}% of the file" if fraction is not None else ""
+        text = f"{PROG}: {done} frame(s) analysed (timestep {timestep}{where}, {now - self.start:.0f} s)"
+        if self.tty:
+            print("\r" + text, end="", file=self.stream, flush=True)
+            self.shown = True
+        else:
+            print(text, file=self.stream, flush=True)
+
+    def close(self) -> None:
+        if self.shown:
+            print(file=self.stream)
+
+
+_NUMBER_TEXT = re.compile(r"\d+(?:\.\d+)?(?:e[-+]?\d+)?")
+
+
+def _print_notes(records: list[dict], cascades: list) -> None:
+    """The records' notes on stderr: a cascade as a warning per frame; any other note once,
+    notes that differ only in their numbers (one per frame of a trajectory) once with a
+    count of the frames that had one like it."""
+    first: dict[str, str] = {}
+    count: dict[str, int] = {}
+    for rec, cascade in zip(records, cascades):
+        for note in rec["notes"]:
+            if rec["rattler_cascade"] and note == cascade:
+                print(f"{PROG}: warning: timestep {rec['timestep']}: {note}", file=sys.stderr)
+                continue
+            key = _NUMBER_TEXT.sub("#", note)
+            if key not in first:
+                first[key] = note
+                count[key] = 0
+                print(f"{PROG}: note: {note}", file=sys.stderr)
+            elif note != first[key]:
+                count[key] += 1
+    for key, more in count.items():
+        if more:
+            print(f"{PROG}: note: ... and {more} more frame(s) with a note like that one", file=sys.stderr)
+
+
 def _analyze_command(args) -> int:
-    from jamanalysis.analysis import Packing
-    from jamanalysis.pipeline import iter_frames, parse_frame_selector
+    from jamanalysis.peratom import per_particle_csv, per_particle_dump_frame
+    from jamanalysis.pipeline import default_jobs, map_frames, parse_frame_selector
+    from jamanalysis.structure import require_freud
 
     select = parse_frame_selector(args.frame)
+    jobs = default_jobs() if args.jobs is None else args.jobs
+    if jobs < 1:
+        raise InputError("--jobs", "must be at least 1")
     if args.mu is not None and args.mu < 0:
         raise InputError("--mu", "must be non-negative")
     if not 0 <= args.slide_tol < 1:
         raise InputError("--slide-tol", "must be in [0, 1)")
     protect = [args.atoms, args.contacts]
-    for out in (args.json, args.per_particle):
+    for out in (args.json, args.per_particle, args.structure):
         if out and out != "-":
             check_output_path(out, protect)
+    if args.structure:
+        if args.structure == "-":
+            raise InputError("--structure", "needs a file name (standard output is for --json -)")
+        try:
+            require_freud()
+        except ImportError as e:
+            raise InputError("--structure", str(e)) from None
+    structures = []
     records = []
     cascades = []  # per record: its rattler-cascade note, or None
     per_particle = []
-    notes_seen = set()
-    interactive = sys.stderr.isatty()
-    for k, (frame, contacts) in enumerate(iter_frames(
-            args.atoms, args.contacts, frame=select, contact_columns=_contact_columns(args.contact_columns),
-            radius=args.radius, warn=lambda m: print(f"{PROG}: warning: {m}", file=sys.stderr))):
-        if interactive and select == "all":
-            print(f"\r{PROG}: frame {k} (timestep {frame.timestep})", end="", file=sys.stderr, flush=True)
-        # a cascade is reported below, through the record, not as a Python warning
-        p = Packing(mu=args.mu, min_contacts=args.min_contacts, slide_tol=args.slide_tol,
-                    rattlers=args.rattlers, warn=False).compute(frame, contacts)
-        records.append(p.record)
-        cascades.append(p.cascade_note)
-        if args.per_particle:
-            per_particle.append((frame, p.z, p.rattler))
-    if interactive and select == "all":
-        print(file=sys.stderr)
+    # the per-atom columns the analysis reads (masses and velocities: the kinetic tensor;
+    # types: the per-particle dump); the others are not converted
+    fields = ("mass", "v", "type") if args.per_particle else ("mass", "v")
+    progress = _Progress(sys.stderr)
+    try:
+        for record, cascade, table, st in map_frames(
+                _FrameJob(args), args.atoms, args.contacts, frame=select, jobs=jobs,
+                contact_columns=_contact_columns(args.contact_columns), radius=args.radius,
+                warn=lambda m: print(f"{PROG}: warning: {m}", file=sys.stderr), allow_empty=True, fields=fields,
+                progress=progress if select == "all" else None):
+            records.append(record)
+            cascades.append(cascade)
+            if table is not None:
+                per_particle.append(table)
+            if st is not None:
+                structures.append(st)
+    finally:
+        progress.close()
     if args.per_particle:
-        buf = io.StringIO()
-        multi = select == "all"
-        buf.write("timestep,id,z,rattler\n" if multi else "id,z,rattler\n")
-        for frame, z, rat in per_particle:
-            prefix = f"{frame.timestep}," if multi else ""
-            for pid, zi, ri in zip(frame.ids.tolist(), z.tolist(), rat.tolist()):
-                buf.write(f"{prefix}{pid},{zi},{int(ri)}\n")
-        atomic_write_text(args.per_particle, buf.getvalue(), protect)
+        if Path(args.per_particle).suffix.lower() == ".dump":  # a LAMMPS dump (OVITO reads it)
+            from jamanalysis.io.write import write_custom_dump
+
+            write_custom_dump(args.per_particle, [per_particle_dump_frame(f, t) for f, t in per_particle], protect)
+        else:
+            atomic_write_text(args.per_particle, per_particle_csv(per_particle, select == "all"), protect)
+    if args.structure:
+        atomic_write_text(args.structure, dumps_json(structures if select == "all" else
+                                                     (structures[0] if structures else None)), protect)
     # notes and warnings once the work has succeeded (an error is then the only line)
-    for rec, cascade in zip(records, cascades):
-        for note in rec["notes"]:
-            if rec["rattler_cascade"] and note == cascade:
-                print(f"{PROG}: warning: timestep {rec['timestep']}: {note}", file=sys.stderr)
-            elif note not in notes_seen:
-                notes_seen.add(note)
-                print(f"{PROG}: note: {note}", file=sys.stderr)
+    _print_notes(records, cascades)
     payload = records if select == "all" else records[0]
     if args.json == "-":
         sys.stdout.write(dumps_json(payload))
@@ -181,7 +275,13 @@ def build_parser() -> argparse.ArgumentParser:
                    help="f_slide counts contacts with F_s/(mu F_n) >= 1 - T (default 0.01)")
     a.add_argument("--radius", type=number("--radius"), help="radius for dumps without a radius/diameter column")
     a.add_argument("--json", metavar="OUT", help="write JSON to OUT ('-' for stdout)")
-    a.add_argument("--per-particle", metavar="OUT.csv", help="write id,z,rattler per particle")
+    a.add_argument("--per-particle", metavar="OUT.csv|OUT.dump",
+                   help="write id,z,rattler,xi_max and the stress/atom columns sxx..syz per particle: CSV, or a "
+                   "LAMMPS dump (with x y z radius) for a name ending in .dump")
+    a.add_argument("--structure", metavar="OUT.json", help="write g(r) and S(q) of the particle centres (needs freud)")
+    a.add_argument("--jobs", type=integer("--jobs", 1), metavar="K",
+                   help="with --frame all, analyse frames in K worker processes (default: the cores); "
+                   "the output does not depend on K")
     a.set_defaults(func=cmd_analyze)
 
     # further commands register themselves here (one line each)
@@ -224,11 +324,19 @@ def main(argv=None) -> int:
     except BackendError as e:
         print(f"{PROG}: error: {e}", file=sys.stderr)
         return 3
+    except WriteError as e:  # the system refused a write: disk full, file-size limit, quota, read-only
+        print(f"{PROG}: error: {e}", file=sys.stderr)
+        return 4
     except KeyboardInterrupt:
         print(f"{PROG}: interrupted", file=sys.stderr)
         return 130
     except BrokenPipeError:
         return 1
+    except OSError as e:
+        if not refused_write(e, access=False):  # (a permission error may be a read: not told apart here)
+            raise
+        print(f"{PROG}: error: {WriteError.from_oserror(e)}", file=sys.stderr)
+        return 4
 
 
 if __name__ == "__main__":

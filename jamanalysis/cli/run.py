@@ -64,6 +64,9 @@ def register(subparsers) -> None:
                    help="rattler rule of the packings' analysis (default kcore, the paper's iterated z_i < z_min; "
                         "may change on --resume)")
     r.add_argument("--resume", action="store_true", help="continue DIR's run from its last completed stage")
+    r.add_argument("--redo-stage", metavar="NAME",
+                   help="with --resume: run stage NAME (e.g. Pf, or its directory name 01-Pf) and every stage "
+                        "after it again, keeping those before it")
     r.add_argument("--out", required=True, metavar="DIR", help="output directory")
     g = r.add_argument_group("caps and tolerances")
     g.add_argument("--max-time", type=number("--max-time", positive=True), metavar="T",
@@ -101,13 +104,20 @@ def _progress(line: str) -> None:
 
 
 def cmd_run(args) -> int:
+    from jamanalysis.runs.integrity import DamagedRun
     from jamanalysis.runs.runner import RunExists, run, sigterm_as_interrupt
 
     params = params_from_args(args)
+    if args.redo_stage is not None and not args.resume:
+        raise InputError("--redo-stage", "needs --resume (a new run runs every stage)")
     try:
         with sigterm_as_interrupt():
-            run(params, args.out, resume=args.resume, progress=_progress, argv=["jamanalyze"] + list(getattr(args, "argv", sys.argv[1:])))
+            run(params, args.out, resume=args.resume, progress=_progress, redo_stage=args.redo_stage,
+                argv=["jamanalyze"] + list(getattr(args, "argv", sys.argv[1:])))
     except RunExists as e:
         raise InputError(e.source, "already holds a run (manifest.json): pass --resume to continue it, "
                          "or choose another --out") from None
+    except DamagedRun as e:
+        raise InputError(e.source, f"{e.message}; nothing was changed (--resume --redo-stage {e.stage} runs that "
+                         "stage and those after it again)") from None
     return 0

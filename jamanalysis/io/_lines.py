@@ -1,14 +1,18 @@
 """Access to plain or gzip text files: buffered lines frame by frame, or the whole file.
 
-A frame's data lines are handed to pandas' C parser as a stream (:class:`BlockStream`)
-that ends after exactly the frame's lines, found by counting newlines in large chunks.
-Nothing holds more than a chunk of text at a time and no Python code runs per line.
+A plain file is memory-mapped: header lines are read from the map, a frame's data lines
+are found by counting newlines with numpy in 4 MiB blocks of the map (0.05 s for 114 MB
+on a loaded 2-core machine, against 0.17-0.21 s for reading the same bytes in chunks and
+``bytes.count``) and handed to the parser as a zero-copy view (:meth:`LineSource.take`).
+A gzip file is decompressed in 1 MiB chunks; a frame's data lines are joined into one
+buffer (only a frame's text is held at a time). No Python code runs per data line.
 :func:`read_all` is for files parsed as one piece (logs, thermo tables).
 """
 
 from __future__ import annotations
 
 import gzip
+import mmap
 import os
 import zlib
 
@@ -17,6 +21,8 @@ import numpy as np
 from ..errors import InputError
 
 CHUNK = 1 << 22
+#: Decompressed bytes read from a gzip file at a time (the buffer a frame is cut from).
+GZ_CHUNK = 1 << 20
 
 
 def _open_raw(p: str):
@@ -87,8 +93,18 @@ def read_all(path: str | os.PathLike) -> tuple[bytes, bool]:
     return b"".join(parts), False
 
 
+def _map(f):
+    """A read-only memory map of the open plain file ``f``, or None (empty file, a pipe)."""
+    try:
+        if os.fstat(f.fileno()).st_size == 0:
+            return None
+        return mmap.mmap(f.fileno(), 0, access=mmap.ACCESS_READ)
+    except (OSError, ValueError):
+        return None
+
+
 class LineSource:
-    """Line-oriented reader over a binary stream with a large internal buffer."""
+    """Line-oriented reader over a file: memory-mapped when plain, chunked when gzip."""
 
     def __init__(self, path: str | os.PathLike):
         self.path = os.fspath(path)
@@ -98,8 +114,23 @@ class LineSource:
         self._base = 0  # file offset of self._buf[0]
         self._eof = False
         self.lineno = 0  # number of lines consumed so far
+        self._mm = None if isinstance(self._f, gzip.GzipFile) else _map(self._f)
+        if self._mm is not None:  # the whole file is the buffer
+            self._buf, self._eof = self._mm, True
+
+    @property
+    def mapped(self) -> bool:
+        """Whether the file is memory-mapped (plain): :meth:`take` then returns views."""
+        return self._mm is not None
 
     def close(self) -> None:
+        if self._mm is not None:
+            self._buf = b""
+            try:
+                self._mm.close()
+            except BufferError:  # a view handed out is still alive: the map goes with it
+                pass
+            self._mm = None
         self._f.close()
 
     def __enter__(self):
@@ -108,12 +139,22 @@ class LineSource:
     def __exit__(self, *exc):
         self.close()
 
+    def release(self) -> None:
+        """Let the system drop the map's pages before the current position from this
+        process (they stay in the page cache): a trajectory's pages would otherwise count
+        in the resident memory until the whole file has been read."""
+        if self._mm is not None:
+            release(self._mm, 0, self._pos)
+
     def tell(self) -> int:
         """Offset (in the uncompressed text) of the next unread byte."""
         return self._base + self._pos
 
     def seek(self, offset: int, lineno: int) -> None:
-        """Go back to an offset previously returned by :meth:`tell`."""
+        """Go to an offset previously returned by :meth:`tell` (``lineno``: the lines before it)."""
+        if self._mm is not None:
+            self._pos, self.lineno = offset, lineno
+            return
         try:
             self._f.seek(offset)
         except (OSError, EOFError, zlib.error) as e:
@@ -126,7 +167,7 @@ class LineSource:
         if self._eof:
             return False
         try:
-            data = self._f.read(CHUNK)
+            data = self._f.read(GZ_CHUNK)
         except (OSError, EOFError, zlib.error) as e:
             raise InputError(self.path, f"truncated or corrupt compressed data ({e})",
                              f"after line {self.lineno}") from None
@@ -163,11 +204,14 @@ class LineSource:
             return self._pos, self._pos, -1
         buf, pos = self._buf, self._pos
         end = len(buf) if limit is None else min(len(buf), pos + limit)
-        count = buf.count(b"\n", pos, end)
-        if count >= need:
-            view = np.frombuffer(buf, dtype=np.uint8, count=end - pos, offset=pos)
-            end = pos + int(np.flatnonzero(view == 10)[need - 1]) + 1
-            count = need
+        if self._mm is not None:
+            end, count = _nth_newline(buf, pos, end, need)
+        else:
+            count = buf.count(b"\n", pos, end)
+            if count >= need:
+                view = np.frombuffer(buf, dtype=np.uint8, count=end - pos, offset=pos)
+                end = pos + int(np.flatnonzero(view == 10)[need - 1]) + 1
+                count = need
         self._pos = end
         return pos, end, count
 
@@ -187,85 +231,84 @@ class LineSource:
         self.lineno += got
         return got
 
-    def stream(self, n: int) -> "BlockStream":
-        """A file-like object that yields exactly the next ``n`` lines."""
-        return BlockStream(self, n)
-
-    def rest(self) -> "RestStream":
-        """A file-like object that yields everything up to the end of the file (no line
-        counting: for a frame already known to be the file's last)."""
-        return RestStream(self)
-
-
-class RestStream:
-    """Read-only file-like view of the rest of a :class:`LineSource`."""
-
-    def __init__(self, src: LineSource):
-        self._src = src
-
-    def readable(self) -> bool:
-        return True
-
-    def read(self, size: int = -1) -> bytes:
-        src = self._src
-        if src._pos < len(src._buf):
-            out = src._buf[src._pos:]
-            src._base += len(src._buf)
-            src._buf, src._pos = b"", 0
-            return out
-        if src._eof:
-            return b""
-        try:
-            data = src._f.read(CHUNK if size is None or size < 0 else max(size, 1 << 16))
-        except (OSError, EOFError, zlib.error) as e:
-            raise InputError(src.path, f"truncated or corrupt compressed data ({e})") from None
-        if not data:
-            src._eof = True
-        src._base += len(data)
-        return data
-
-
-class BlockStream:
-    """Read-only file-like view of the next ``n`` lines of a :class:`LineSource`.
-
-    After it has been read to its end, :attr:`lines` tells how many lines there were
-    (fewer than ``n`` if the file ended early).
-    """
-
-    def __init__(self, src: LineSource, n: int):
-        self._src = src
-        self._remaining = n
-        self._open_tail = False
-        self.lines = 0
-
-    def readable(self) -> bool:
-        return True
-
-    def read(self, size: int = -1) -> bytes:
-        if self._remaining <= 0:
-            return b""
-        src = self._src
-        limit = None if size is None or size < 0 else max(size, 1 << 16)
-        while True:
-            start, end, count = src._take(self._remaining, limit)
+    def take(self, n: int):
+        """The next ``n`` lines as one buffer, and how many lines there were (< n at end of
+        file). A view of the map for a plain file (valid while the source is open), bytes
+        for a gzip file."""
+        if n <= 0:
+            return b"", 0
+        if self._mm is not None:
+            start = self._pos
+            got = self.skip(n)
+            return memoryview(self._mm)[start:self._pos], got
+        parts = []
+        need = n
+        open_tail = False
+        while need > 0:
+            start, end, count = self._take(need)
             if count < 0:
-                if self._open_tail:
-                    self._open_tail = False
-                    self._count(1)
-                return b""
-            if end > start:
+                if open_tail:
+                    need -= 1  # last line without a trailing newline
                 break
-        self._count(count)
-        self._open_tail = src._buf[end - 1] != 10
-        return src._buf[start:end]
+            parts.append(self._buf[start:end])
+            need -= count
+            open_tail = end > start and self._buf[end - 1] != 10
+        got = n - need
+        self.lineno += got
+        return b"".join(parts), got
 
-    def _count(self, k: int) -> None:
-        self._remaining -= k
-        self.lines += k
-        self._src.lineno += k
+    def take_rest(self):
+        """Everything up to the end of the file as one buffer (no line counting: for a frame
+        already known to be the file's last)."""
+        if self._mm is not None:
+            start, self._pos = self._pos, len(self._mm)
+            return memoryview(self._mm)[start:]
+        parts = [self._buf[self._pos:]]
+        self._base += len(self._buf)
+        self._buf, self._pos = b"", 0
+        while not self._eof:
+            try:
+                data = self._f.read(GZ_CHUNK)
+            except (OSError, EOFError, zlib.error) as e:
+                raise InputError(self.path, f"truncated or corrupt compressed data ({e})") from None
+            if not data:
+                self._eof = True
+                break
+            self._base += len(data)
+            parts.append(data)
+        return b"".join(parts)
 
-    def drain(self) -> int:
-        """Read to the end; returns the number of lines."""
-        while self.read(CHUNK):
+
+def release(mm: mmap.mmap, start: int, end: int) -> None:
+    """``madvise(MADV_DONTNEED)`` on the whole pages of ``mm[start:end]`` (a read-only file
+    map: the pages are read again from the page cache if touched)."""
+    advise = getattr(mm, "madvise", None)
+    flag = getattr(mmap, "MADV_DONTNEED", None)
+    if advise is None or flag is None:
+        return
+    lo = -(-start // mmap.PAGESIZE) * mmap.PAGESIZE if start else 0
+    hi = end // mmap.PAGESIZE * mmap.PAGESIZE
+    if hi > lo:
+        try:
+            advise(flag, lo, hi - lo)
+        except (OSError, ValueError):
             pass
-        return self.lines
+
+
+def _nth_newline(buf, pos: int, end: int, need: int) -> tuple[int, int]:
+    """Scan ``buf[pos:end]`` (a memory map) in blocks for up to ``need`` newlines: returns
+    the offset just past the last one counted and how many were counted. Blocks start at
+    64 KiB and double up to 4 MiB, so that a small frame is not scanned past by much."""
+    count = 0
+    block = 1 << 16
+    while pos < end and count < need:
+        stop = min(end, pos + block)
+        block = min(2 * block, CHUNK)
+        view = np.frombuffer(buf, dtype=np.uint8, count=stop - pos, offset=pos)
+        nl = view == 10
+        k = int(np.count_nonzero(nl))
+        if count + k >= need:
+            return pos + int(np.flatnonzero(nl)[need - count - 1]) + 1, need
+        count += k
+        pos = stop
+    return pos, count

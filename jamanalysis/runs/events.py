@@ -5,7 +5,8 @@ One JSON object a line, appended as the run goes:
 ``time``
     ISO 8601 UTC, to the millisecond.
 ``kind``
-    One of :data:`KINDS`: ``start`` (the run begins or resumes), ``stage_start``,
+    One of :data:`KINDS`: ``start`` (the run begins or resumes: ``resumed``, ``kept``
+    the number of completed stages kept, ``redo_stage`` where one was asked), ``stage_start``,
     ``progress`` (what the backend reports while a stage runs), ``stage_done``,
     ``warning``, ``error`` (the run stopped on an error), ``done`` (the run completed).
 ``stage``
@@ -35,7 +36,7 @@ from pathlib import Path
 from typing import Callable, Iterable
 
 from jamanalysis._util import clean_json
-from jamanalysis.errors import BackendError, InputError
+from jamanalysis.errors import BackendError, InputError, WriteError, writing
 
 __all__ = ["KINDS", "EventLog", "make_event", "error_event", "append_event", "read_events", "last_event",
            "format_event", "exit_code", "EventFn"]
@@ -66,12 +67,15 @@ def make_event(kind: str, message: str = "", *, stage: str | None = None, **fiel
 
 
 def exit_code(exc: BaseException) -> int:
-    """The command line's exit status for ``exc``: 2 bad input, 3 backend failure, 130
-    interrupted, 1 anything else."""
+    """The command line's exit status for ``exc``: 2 bad input, 3 backend failure, 4 a
+    write the system refused (:class:`~jamanalysis.errors.WriteError`), 130 interrupted,
+    1 anything else."""
     if isinstance(exc, InputError):
         return 2
     if isinstance(exc, BackendError):
         return 3
+    if isinstance(exc, WriteError):
+        return 4
     if isinstance(exc, KeyboardInterrupt):
         return 130
     return 1
@@ -107,14 +111,16 @@ class EventLog:
         self.close()
 
     def append(self, event: dict) -> None:
-        """Append one event as one line."""
+        """Append one event as one line (a write the system refuses raises
+        :class:`~jamanalysis.errors.WriteError` naming the file)."""
         data = (json.dumps(clean_json(event), allow_nan=False, separators=(",", ":")) + "\n").encode()
-        if self._fd is None:
-            self._fd = os.open(self.path, os.O_WRONLY | os.O_APPEND | os.O_CREAT, 0o666)
-        n = os.write(self._fd, data)
-        while n < len(data):  # pragma: no cover - a short write to a regular file (disk full)
-            data = data[n:]
+        with writing(self.path):
+            if self._fd is None:
+                self._fd = os.open(self.path, os.O_WRONLY | os.O_APPEND | os.O_CREAT, 0o666)
             n = os.write(self._fd, data)
+            while n < len(data):  # pragma: no cover - a short write to a regular file (disk full)
+                data = data[n:]
+                n = os.write(self._fd, data)
 
     def close(self) -> None:
         if self._fd is not None:

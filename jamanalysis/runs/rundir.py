@@ -5,7 +5,8 @@ Layout (``DIR`` = the run's output directory)::
     DIR/manifest.json          parameters, backend + version, per stage: status, jammed, ...
     DIR/summary.json           analyze fields of the final packing, jammed, stages, ...
     DIR/events.jsonl           progress and errors, one JSON object a line (jamanalysis.runs.events)
-    DIR/run.lock               held (flock) by the process running the run
+    DIR/run.lock               held (flock) by the process running the run, with its record
+                               (pid, host, since, command; jamanalysis.runs.locks)
     DIR/final/atoms.dump       the final packing (copies of the final stage's dumps)
     DIR/final/contacts.dump
     DIR/stages/NN-NAME/        one directory per stage: atoms.dump, contacts.dump,
@@ -20,7 +21,11 @@ Format
     the JSON keys of format 1 (``jamanalysis-run/1``) plus additions: the manifest always
     has ``final_stage`` (``null`` until the run completes), a completed stage's ``files``
     names every role (``atoms contacts log input state``, the backend's names over the
-    defaults), and the directory gains ``events.jsonl`` and ``run.lock``. Format 1
+    defaults), and the directory gains ``events.jsonl`` and ``run.lock``. A completed
+    stage's ``checksums`` hold the SHA-256 of its atoms, contacts and state files
+    (``{"state": "sha256:HEX", ...}``, checked on resume by
+    :mod:`jamanalysis.runs.integrity`); stages completed before checksums were recorded
+    have none and resume unchecked. Format 1
     directories read the same (a stage's missing roles take the default names of
     :data:`DEFAULT_FILES`) and can be resumed (the manifest is then rewritten as format 2).
     Keys this module does not know are kept through :meth:`Manifest.from_dict` /
@@ -50,15 +55,13 @@ from __future__ import annotations
 import datetime as _dt
 import json
 import os
-import socket
-import time
-from contextlib import contextmanager
 from dataclasses import dataclass, field, fields
 from pathlib import Path
-from typing import Any, Iterator
+from typing import Any
 
 from jamanalysis._util import atomic_write_text, dumps_json
-from jamanalysis.errors import InputError
+from jamanalysis.errors import InputError, writing
+from jamanalysis.runs import locks
 
 __all__ = [
     "FORMAT", "FORMATS", "DEFAULT_FILES", "RESUME_FREE", "STATUSES", "Manifest", "StageEntry", "Summary",
@@ -124,8 +127,9 @@ class StageEntry:
     """One stage of the manifest.
 
     ``index`` to ``wall_seconds`` are always written; ``stable`` to ``files`` (the
-    backend's result) whenever the stage is complete, else only when set; ``started`` and
-    ``error`` only when set. ``extra`` keeps keys this class does not know.
+    backend's result) whenever the stage is complete, else only when set; ``checksums``
+    (SHA-256 of the completed stage's files by role), ``started`` and ``error`` only when
+    set. ``extra`` keeps keys this class does not know.
     """
 
     index: int
@@ -151,6 +155,7 @@ class StageEntry:
     min_time_reached: bool | None = None
     target_phi: float | None = None
     files: dict | None = None
+    checksums: dict | None = None
     error: str | None = None
     extra: dict = field(default_factory=dict)
 
@@ -312,7 +317,7 @@ class Summary:
 
 
 # ------------------------------------------------------------------------------ the directory
-class RunDirBusy(InputError):
+class RunDirBusy(locks.DirBusy):
     """Another process is running this run directory (it holds ``run.lock``)."""
 
 
@@ -429,14 +434,17 @@ class RunDir:
         return Summary.from_dict(_read_object(self.summary_path))
 
     def write_manifest(self, manifest: Manifest, *, touch: bool = True) -> None:
-        """Write ``manifest.json`` atomically (``touch``: set ``updated`` to now)."""
+        """Write ``manifest.json`` atomically (``touch``: set ``updated`` to now); a refused
+        write raises :class:`~jamanalysis.errors.WriteError`, the previous file intact."""
         if touch:
             manifest.updated = now()
-        atomic_write_text(self.manifest_path, dumps_json(manifest.to_dict()))
+        with writing(self.manifest_path):
+            atomic_write_text(self.manifest_path, dumps_json(manifest.to_dict()))
 
     def write_summary(self, summary: Summary) -> None:
         """Write ``summary.json`` atomically."""
-        atomic_write_text(self.summary_path, dumps_json(summary.to_dict()))
+        with writing(self.summary_path):
+            atomic_write_text(self.summary_path, dumps_json(summary.to_dict()))
 
     @property
     def parameters(self) -> dict:
@@ -491,62 +499,25 @@ class RunDir:
 
     def locked(self) -> bool | None:
         """Whether a process holds ``run.lock`` (``None``: the file system cannot tell)."""
-        try:
-            import fcntl
-        except ImportError:  # pragma: no cover - not POSIX
-            return None
-        try:
-            fd = os.open(self.lock_path, os.O_RDONLY)
-        except FileNotFoundError:
-            return False
-        except OSError:
-            return None
-        try:
-            fcntl.flock(fd, fcntl.LOCK_SH | fcntl.LOCK_NB)
-        except BlockingIOError:
-            return True
-        except OSError:
-            return None
-        finally:
-            os.close(fd)  # closing also drops our shared lock
-        return False
+        return locks.held(self.lock_path)
 
-    @contextmanager
-    def lock(self, wait: float = 2.0) -> Iterator[None]:
-        """Hold ``run.lock`` (exclusive) while the body runs; the directory must exist.
+    def holder(self) -> "locks.Holder | None":
+        """The record of ``run.lock``: the process that holds it, or held it last and was
+        killed (``None``: none, or no readable record)."""
+        return locks.read_holder(self.lock_path)
+
+    def lock(self, wait: float = 1.0):
+        """Hold ``run.lock`` (exclusive, with this process's record) while the body runs;
+        the directory must exist (see :mod:`jamanalysis.runs.locks`: the lock of a killed
+        process is taken over).
 
         Raises
         ------
         RunDirBusy
             Another process holds it (after ``wait`` seconds of retries: a reader's
-            :meth:`status` holds it shared for an instant).
+            :meth:`status` holds it shared for an instant); the message names it.
         """
-        try:
-            import fcntl
-        except ImportError:  # pragma: no cover - not POSIX
-            yield
-            return
-        fd = os.open(self.lock_path, os.O_RDWR | os.O_CREAT, 0o666)
-        try:
-            deadline = time.monotonic() + wait
-            while True:
-                try:
-                    fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-                    break
-                except BlockingIOError:
-                    if time.monotonic() >= deadline:
-                        raise RunDirBusy(self.path, "is being run by another process (it holds run.lock)") from None
-                    time.sleep(0.05)
-                except OSError:
-                    break  # no locks on this file system: run unlocked
-            try:
-                os.ftruncate(fd, 0)
-                os.write(fd, f"{os.getpid()} {socket.gethostname()}\n".encode())
-            except OSError:
-                pass
-            yield
-        finally:
-            os.close(fd)
+        return locks.hold(self.lock_path, wait=wait, busy=RunDirBusy)
 
     # ---------------------------------------------------------------- stages
     def _entry(self, stage) -> StageEntry:

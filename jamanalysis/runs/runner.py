@@ -6,13 +6,25 @@ The run directory's layout, its JSON files and its status belong to
 ``events``/``progress`` callbacks) to :mod:`jamanalysis.runs.events`.
 
 A stage is complete when the manifest says so and its ``result.json``, dumps and state
-file exist; ``resume=True`` skips complete stages and reruns the first incomplete one from
-the state of the stage before it. Every JSON file is written atomically.
+file exist (and, where the manifest records them, have their checksums:
+:mod:`jamanalysis.runs.integrity`); ``resume=True`` keeps the complete stages and reruns
+the first incomplete one from the state of the stage before it, ``redo_stage`` reruns a
+named stage and those after it. A directory a resume cannot trust is refused before
+anything is written. Every JSON file is written atomically.
+
+Faults (docs/reliability.md): a second process on the directory is refused
+(:class:`~jamanalysis.runs.rundir.RunDirBusy`, exit 2); a write the system refuses (disk
+full, the file-size limit, a quota, a read-only or unwritable directory; also an engine
+killed for it) is a :class:`~jamanalysis.errors.WriteError` (exit 4); an engine that
+fails or is killed by a signal is a :class:`~jamanalysis.errors.BackendError` (exit 3). In
+each case the stage is marked failed, the completed stages stay valid and a resume
+continues.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import errno
 import os
 import signal
 from contextlib import contextmanager
@@ -20,13 +32,15 @@ from pathlib import Path
 from typing import Callable, Iterator
 
 from jamanalysis._util import atomic_copy
-from jamanalysis.errors import BackendError, InputError
+from jamanalysis.errors import BackendError, InputError, ParameterError, WriteError, refused_write, writing
 
 from jamanalysis.backends.base import Backend, StageResult, get_backend
 from jamanalysis.runs.events import EventFn, EventLog, error_event, format_event, make_event
+from jamanalysis.runs.integrity import plan_resume, stage_checksums
+from jamanalysis.runs.locks import refuse_if_held
 from jamanalysis.runs.params import RunParams
-from jamanalysis.runs.rundir import (DEFAULT_FILES, FORMAT, FORMATS, RESUME_FREE, Manifest, RunDir, StageEntry, Summary, as_run,
-                                     complete_on_disk, now, stage_dirname)
+from jamanalysis.runs.rundir import (DEFAULT_FILES, FORMAT, FORMATS, RESUME_FREE, STAGES, Manifest, RunDir, RunDirBusy,
+                                     StageEntry, Summary, as_run, now, stage_dirname)
 
 __all__ = ["RunParams", "RunExists", "run", "sigterm_as_interrupt", "MANIFEST_FORMAT"]
 
@@ -165,6 +179,10 @@ def _open_manifest(rd: RunDir, params: RunParams, backend: Backend, system, prot
                          + ", ".join(f"{k}: {a!r} -> {b!r}" for k, a, b in diff) + ")")
     if len(manifest.stages) != len(protocol.stages):
         raise InputError(mpath, "cannot resume: the manifest's stages do not match the protocol")
+    for entry, stage in zip(manifest.stages, protocol.stages):
+        if (entry.name, entry.kind or stage.kind) != (stage.name, stage.kind):
+            raise InputError(mpath, f"cannot resume: stage {entry.index} is {entry.name!r} ({entry.kind}) in the "
+                             f"manifest, {stage.name!r} ({stage.kind}) in the protocol")
     manifest.format = FORMAT
     manifest.status = "running"
     manifest.error = None
@@ -178,7 +196,7 @@ def _open_manifest(rd: RunDir, params: RunParams, backend: Backend, system, prot
 
 def run(params: RunParams, out: str | os.PathLike, *, resume: bool = False,
         progress: Callable[[str], None] | None = None, events: EventFn | None = None,
-        argv: list[str] | None = None) -> dict:
+        argv: list[str] | None = None, redo_stage: str | None = None, lock_wait: float = 1.0) -> dict:
     """Run ``params`` into the run directory ``out``.
 
     Parameters
@@ -198,6 +216,11 @@ def run(params: RunParams, out: str | os.PathLike, *, resume: bool = False,
         written to ``out/events.jsonl`` either way.
     argv
         The command that started the run, recorded as the manifest's ``command``.
+    redo_stage
+        With ``resume``: run this stage (its name, or its directory name ``NN-NAME``) and
+        every stage after it again, keeping those before it.
+    lock_wait
+        Seconds to wait for ``run.lock`` held by another process before refusing.
 
     Returns
     -------
@@ -209,7 +232,12 @@ def run(params: RunParams, out: str | os.PathLike, *, resume: bool = False,
     InputError
         Bad parameters or output directory (exit 2): :class:`RunExists` when ``out``
         holds a run and ``resume`` is false, :class:`jamanalysis.runs.rundir.RunDirBusy`
-        when another process runs it.
+        when another process runs it (naming it),
+        :class:`jamanalysis.runs.integrity.DamagedRun` when a resume cannot trust the
+        directory (a stage to keep is missing or damaged, an edited manifest); nothing is
+        written then.
+    WriteError
+        The system refused a write (exit 4); completed stages stay valid.
     BackendError
         An engine failed (exit 3); completed stages stay valid.
     """
@@ -218,6 +246,7 @@ def run(params: RunParams, out: str | os.PathLike, *, resume: bool = False,
         params = _resume_params(RunDir(out), params)
     system = params.system()
     protocol = params.protocol()
+    redo = _redo_index(protocol, redo_stage, resume)
     backend = get_backend(params.backend, timeout=params.timeout)
     backend.check(protocol, system, int(params.ranks))
     rd = RunDir(out)
@@ -225,37 +254,157 @@ def run(params: RunParams, out: str | os.PathLike, *, resume: bool = False,
     if out.exists() and not out.is_dir():
         raise InputError(out, "exists and is not a directory")
     if rd.manifest_path.exists() and not resume:
+        refuse_if_held(rd.lock_path, wait=lock_wait, busy=RunDirBusy)  # in use says more than "exists"
         raise RunExists(out, "already holds a run (manifest.json): resume it, or choose another directory")
-    out.mkdir(parents=True, exist_ok=True)
-    with rd.lock(), EventLog(rd.events_path) as log:
-        emit = _Emit(log, events, progress)
-        manifest = None
+    if not rd.manifest_path.exists() and _has_stages(out):
+        raise InputError(out, f"holds {STAGES}/ but no manifest.json: nothing is run over those stages "
+                         "(move them away, or choose another directory)")
+    with writing(out):
+        out.mkdir(parents=True, exist_ok=True)
+    with rd.lock(wait=lock_wait), EventLog(rd.events_path) as log:
+        return _run_locked(rd, params, backend, system, protocol, log, events, progress, argv, resume, redo)
+
+
+def _has_stages(out: Path) -> bool:
+    try:
+        return any((out / STAGES).iterdir())
+    except OSError:
+        return False
+
+
+def _redo_index(protocol, name: str | None, resume: bool) -> int | None:
+    """The index of the stage ``name`` (its name or ``NN-NAME``) to redo, checked."""
+    if name is None:
+        return None
+    if not resume:
+        raise ParameterError("redo_stage", "needs resume (a new run runs every stage)")
+    for i, stage in enumerate(protocol.stages):
+        if name in (stage.name, stage_dirname(i, stage.name).split("/", 1)[1]):
+            return i
+    raise ParameterError("redo_stage", f"no stage {name!r} in this run (its stages: "
+                         + ", ".join(s.name for s in protocol.stages) + ")")
+
+
+def _run_locked(rd: RunDir, params: RunParams, backend: Backend, system, protocol, log: EventLog, events, progress,
+                argv, resume: bool, redo: int | None) -> dict:
+    """:func:`run` once ``run.lock`` is held."""
+    out = rd.path
+    emit = _Emit(log, events, progress)
+    manifest = None  # set once this attempt may write it: a refused resume writes nothing
+    try:
+        opened = _open_manifest(rd, params, backend, system, protocol)
+        keep = 0
+        if resume and rd.manifest_path.exists():
+            keep = plan_resume(rd, opened, redo)
+            for entry in opened.stages[keep:]:
+                if entry.status == "complete":  # redone: no longer complete, also if this attempt fails
+                    opened.stages[entry.index] = StageEntry(index=entry.index, name=entry.name, dir=entry.dir,
+                                                            kind=entry.kind, target=entry.target, cycle=entry.cycle,
+                                                            role=entry.role, extra=entry.extra)
+        manifest = opened
+        if argv is not None:
+            manifest.command = list(argv)
+        rd.write_manifest(manifest)
+        emit("start", f"method {params.method} on {backend.name}: {len(protocol.stages)} stage(s) in {out}",
+             resumed=bool(resume), n_stages=len(protocol.stages), kept=keep,
+             **({} if redo is None else {"redo_stage": protocol.stages[redo].name}))
+        return _run_stages(rd, manifest, params, backend, system, protocol, emit, keep)
+    except BaseException as raised:
+        err = _write_error(raised, out)
+        e = raised if err is None else err
         try:
-            manifest = _open_manifest(rd, params, backend, system, protocol)
-            if argv is not None:
-                manifest.command = list(argv)
-            rd.write_manifest(manifest)
-            emit("start", f"method {params.method} on {backend.name}: {len(protocol.stages)} stage(s) in {out}",
-                 resumed=bool(resume), n_stages=len(protocol.stages))
-            return _run_stages(rd, manifest, params, backend, system, protocol, emit)
-        except BaseException as e:
+            emit.send(error_event(e, stage=emit.stage))
+        except (OSError, WriteError):
+            pass
+        if manifest is not None and manifest.status == "running":
+            manifest.status = "failed"
+            manifest.error = (f"interrupted: {type(e).__name__}" if not isinstance(e, Exception)
+                              else str(e) or type(e).__name__)
             try:
-                emit.send(error_event(e, stage=emit.stage))
-            except OSError:
+                rd.write_manifest(manifest)
+            except (OSError, WriteError):
                 pass
-            if manifest is not None and manifest.status == "running":
-                manifest.status = "failed"
-                manifest.error = (f"interrupted: {type(e).__name__}" if not isinstance(e, Exception)
-                                  else str(e) or type(e).__name__)
-                try:
-                    rd.write_manifest(manifest)
-                except OSError:
-                    pass
-            raise
+        if e is not raised:
+            raise e from None
+        raise
+
+
+def _write_error(e: BaseException, out: Path) -> WriteError | None:
+    """``e`` as a :class:`WriteError` when it is the system refusing a write (a permission
+    error only for a file in the directory ``out``: elsewhere it may be a read), naming the
+    file, else ``out``."""
+    if isinstance(e, WriteError):
+        return e
+    if not isinstance(e, OSError) or not refused_write(e):
+        return None
+    name = e.filename2 or e.filename
+    if not refused_write(e, access=False):
+        try:
+            inside = name is not None and Path(os.fspath(name)).resolve().is_relative_to(out.resolve())
+        except (OSError, TypeError, ValueError):
+            inside = False
+        if not inside:
+            return None
+    return WriteError.from_oserror(e, None if name is not None else out)
+
+
+def _fsize_limit() -> int | None:
+    """The soft file-size limit (``ulimit -f``) in bytes, ``None`` for none."""
+    try:
+        import resource
+    except ImportError:  # pragma: no cover - not POSIX
+        return None
+    soft = resource.getrlimit(resource.RLIMIT_FSIZE)[0]
+    return None if soft == resource.RLIM_INFINITY else int(soft)
+
+
+def _disk_full(directory: Path) -> bool:
+    """Whether the file system of ``directory`` has (almost) no space left for this user."""
+    try:
+        st = os.statvfs(directory)
+    except (OSError, AttributeError):
+        return False
+    free = st.f_bfree if hasattr(os, "geteuid") and os.geteuid() == 0 else st.f_bavail
+    return free * st.f_frsize < 64 * 1024
+
+
+def _stage_write_error(e: BaseException | None, directory: Path, stage: str, label: str) -> WriteError | None:
+    """The :class:`WriteError` of a stage whose engine ended with ``e`` (``None``: it
+    reported success): a refused write of ours, a file of the stage that reached the
+    file-size limit (the engine was killed by SIGXFSZ, or went on without it), or a file
+    system that filled up. Engines do not all report a failed write: the files and the
+    disk are looked at."""
+    if e is not None:
+        err = _write_error(e, directory)
+        if err is not None:
+            return err
+        if not isinstance(e, BackendError):
+            return None
+    limit = _fsize_limit()
+    if limit is not None:
+        try:
+            big = sorted(f for f in directory.iterdir() if f.is_file() and f.stat().st_size >= limit)
+        except OSError:
+            big = []
+        if big:
+            return WriteError(big[0], f"file too large: it reached the file-size limit ({limit} bytes, ulimit -f) "
+                              f"in stage {stage}", errno.EFBIG)
+        # killed by SIGXFSZ: as a signal, or as a launcher passes one on (a shell: 128 + n,
+        # a Python script such as the LAMMPS wheel's lmp: 256 - n); the limit makes it sure
+        xfsz = int(signal.SIGXFSZ)
+        if isinstance(e, BackendError) and e.returncode in (-xfsz, 128 + xfsz, 256 - xfsz):
+            return WriteError(directory, f"file too large: {label} was killed by SIGXFSZ (the file-size limit, "
+                              f"{limit} bytes, ulimit -f) in stage {stage}", errno.EFBIG)
+    if _disk_full(directory):
+        return WriteError(directory, f"no space left on the device (the file system filled up in stage {stage})",
+                          errno.ENOSPC)
+    return None
 
 
 def _run_stages(rd: RunDir, manifest: Manifest, params: RunParams, backend: Backend, system, protocol,
-                emit: _Emit) -> dict:
+                emit: _Emit, keep: int = 0) -> dict:
+    """Run the stages (the first ``keep`` are kept as they are, checked by
+    :func:`~jamanalysis.runs.integrity.plan_resume`), analyse, write the summary."""
     out = rd.path
     results: list[StageResult | None] = [None] * len(protocol.stages)
     stopped: str | None = None
@@ -270,7 +419,7 @@ def _run_stages(rd: RunDir, manifest: Manifest, params: RunParams, backend: Back
             continue
         label = f"{params.method} stage {i + 1}/{len(protocol.stages)} {stage.name}"
         emit.stage = stage.name
-        if entry.status == "complete" and complete_on_disk(d):
+        if i < keep:
             res = StageResult.from_dict(rd.read_stage_result(entry))
             emit("stage_done", "complete already (resumed)", stage=stage.name, label=label, resumed=True,
                  index=i, jammed=res.jammed, t_jam=res.t_jam, phi_all=res.phi_all)
@@ -294,16 +443,26 @@ def _run_stages(rd: RunDir, manifest: Manifest, params: RunParams, backend: Back
                 res = backend.run_stage(stage, system, d, previous=previous, target_phi=target_phi,
                                         ranks=int(params.ranks), progress=emit.backend_progress(stage.name, label),
                                         label=label)
-            except BackendError as e:
-                _record_version(manifest, backend)
-                entry.status, entry.error = "failed", str(e)
-                manifest.status, manifest.error = "failed", str(e)
-                rd.write_manifest(manifest)
-                raise
+                refused = _stage_write_error(None, d, stage.name, backend.name)
+                if refused is not None:  # the engine went on without the write: the stage is not complete
+                    raise refused
             except BaseException as e:
-                entry.status, entry.error = "failed", f"interrupted: {type(e).__name__}"
+                refused = _stage_write_error(e, d, stage.name, backend.name)
+                failure = refused or e
+                if isinstance(failure, (BackendError, WriteError)):
+                    _record_version(manifest, backend)
+                    entry.error = str(failure)
+                else:
+                    entry.error = f"interrupted: {type(e).__name__}"
+                entry.status = "failed"
                 manifest.status, manifest.error = "failed", entry.error
-                rd.write_manifest(manifest)
+                try:
+                    rd.write_manifest(manifest)
+                except WriteError:
+                    if refused is None:
+                        raise
+                if refused is not None and refused is not e:
+                    raise refused from None
                 raise
             emit("stage_done", f"complete: jammed={res.jammed} time={res.time:g} steps={res.steps} "
                  f"({res.wall_seconds:.1f} s)", stage=stage.name, label=label, index=i, jammed=res.jammed,
@@ -318,6 +477,8 @@ def _run_stages(rd: RunDir, manifest: Manifest, params: RunParams, backend: Back
         entry.pressure, entry.pressure_tensor = res.pressure, res.pressure_tensor
         entry.min_time_reached, entry.target_phi = res.min_time_reached, res.target_phi
         entry.files = _files(res)
+        if i >= keep or not entry.checksums:  # kept stages of older runs get theirs now
+            entry.checksums = stage_checksums(d, entry.files)
         entry.error = None
         rd.write_manifest(manifest)
         if stage.kind == "volume" and protocol.stop_unstable and not res.stable:
@@ -342,10 +503,13 @@ def _run_stages(rd: RunDir, manifest: Manifest, params: RunParams, backend: Back
             continue
         records.append(_analyze(rd.stage_dir(manifest.stages[i]), system.mu, _files(res), params.rattlers))
     fdir = rd.stage_dir(manifest.stages[final_index])
-    rd.final_dir.mkdir(exist_ok=True)
     ffiles = _files(results[final_index])
-    atomic_copy(fdir / ffiles["atoms"], rd.final_atoms)
-    atomic_copy(fdir / ffiles["contacts"], rd.final_contacts)
+    with writing(rd.final_dir):
+        rd.final_dir.mkdir(exist_ok=True)
+    with writing(rd.final_atoms):
+        atomic_copy(fdir / ffiles["atoms"], rd.final_atoms)
+    with writing(rd.final_contacts):
+        atomic_copy(fdir / ffiles["contacts"], rd.final_contacts)
     final_res = results[final_index]
     stages_out = []
     for i, stage in enumerate(protocol.stages):

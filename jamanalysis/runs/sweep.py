@@ -46,7 +46,9 @@ that is not unique), ``workers`` at a time, on this machine
 process, ``python -m jamanalysis.runs.worker DIR/runs/NAME/spec.json`` (its human log in
 ``DIR/runs/NAME/run.log``), so one failing run does not stop the others; its progress and
 its error are read from the run's ``events.jsonl``. Running the same sweep again skips
-completed runs and resumes the others. At the end:
+completed runs and resumes the others. A directory runs one sweep at a time (its process
+holds ``DIR/sweep.lock``; a second is refused naming it), and the runs of a sweep that is
+killed stop with it (each gets SIGTERM), ready for the rerun. At the end:
 
 * ``DIR/results.csv`` (and ``results.parquet`` when pyarrow is installed): one row per
   run — ``blocks`` (for blocks), the swept parameters, the seed, ``status``, and the run's record
@@ -71,9 +73,11 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from jamanalysis._util import atomic_write, atomic_write_text, dumps_json
-from jamanalysis.errors import BackendError, InputError, ParameterError
+from jamanalysis.backends.process import run_tied, signal_text
+from jamanalysis.errors import BackendError, InputError, ParameterError, writing
 from jamanalysis.runs.ensemble import RECORD_FIELDS, ensemble, record
 from jamanalysis.runs.events import last_event
+from jamanalysis.runs.locks import DirBusy, hold
 from jamanalysis.runs.params import PARAM_NAMES, REQUIRED, RunParams
 from jamanalysis.runs.rundir import RunDir
 
@@ -83,6 +87,8 @@ __all__ = ["SweepRun", "load_sweep", "plan", "format_plan", "run_sweep", "run_on
 #: Parameters a sweep file may not set (the sweep sets them itself).
 _RESERVED = {"out", "resume", "seed"}
 SWEEP_FORMAT = "jamanalysis-sweep/1"
+#: Held (flock) by the process running a sweep in the directory (jamanalysis.runs.locks).
+SWEEP_LOCK = "sweep.lock"
 
 
 @dataclass
@@ -334,13 +340,14 @@ def run_one(spec_path: str, directory: str) -> dict:
     start = _size(rd.events_path)
     t = time.perf_counter()
     with open(rd.log_path, "a") as log:
-        rc = subprocess.call([sys.executable, "-m", "jamanalysis.runs.worker", str(spec_path)], stdout=log,
-                             stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL)
+        # tied to this process: if the sweep is killed, its runs get SIGTERM and stop cleanly
+        rc = run_tied([sys.executable, "-m", "jamanalysis.runs.worker", str(spec_path)], stdout=log,
+                      stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL)
     wall = time.perf_counter() - t
     err = ""
     if rc != 0:
         ev = last_event(rd.events_path, "error", start=start)
-        err = str(ev.get("message")) if ev else (f"exit status {rc}" if rc > 0 else f"killed by signal {-rc}")
+        err = str(ev.get("message")) if ev else (f"exit status {rc}" if rc > 0 else f"killed by {signal_text(-rc)}")
     return {"rc": rc, "wall": wall, "error": err}
 
 
@@ -373,14 +380,23 @@ def run_sweep(runs: list[SweepRun], out: str | os.PathLike, *, executor: str = "
     InputError
         ``out`` is not a directory, or holds a sweep that gives one of these runs other
         parameters; a :class:`ParameterError` for a bad ``executor`` or an unreachable
-        ``scheduler``.
+        ``scheduler``; :class:`~jamanalysis.runs.locks.DirBusy` (naming it) when another
+        process runs a sweep in ``out`` (it holds ``out/sweep.lock``).
     """
-    say = progress or (lambda m: None)
     out = Path(out)
     if out.exists() and not out.is_dir():
         raise InputError(out, "exists and is not a directory")
     if executor not in ("local", "dask"):
         raise ParameterError("executor", f"must be local or dask, not {executor!r}")
+    with writing(out):
+        out.mkdir(parents=True, exist_ok=True)
+    with hold(out / SWEEP_LOCK, busy=DirBusy):  # one sweep per directory, held to the end
+        return _run_sweep(runs, out, executor, workers, scheduler, progress, source, progress_interval)
+
+
+def _run_sweep(runs, out: Path, executor, workers, scheduler, progress, source, progress_interval) -> dict:
+    """:func:`run_sweep` once ``out/sweep.lock`` is held."""
+    say = progress or (lambda m: None)
     sweep_json = out / "sweep.json"
     if sweep_json.is_file():
         try:

@@ -9,7 +9,8 @@ this module as a process per run.
 
 The run's progress lines go to stderr as ``jamanalyze run`` prints them, and an error as
 one ``jamanalyze: error: ...`` line; the exit status is the command line's (0, 2 bad input,
-3 backend failure, 130 interrupted). The structured record is the run's
+3 backend failure, 4 a write the system refused, 130 interrupted: SIGTERM too, which a
+sweep's worker also gets when its sweep dies). The structured record is the run's
 ``events.jsonl``: when the run fails before the runner writes it an error event (bad
 parameters, an unreadable spec), the worker appends one itself, where the run directory
 exists.
@@ -86,7 +87,9 @@ def run_spec(spec: "dict | str | os.PathLike", *, stream=None, argv: list[str] |
         out = Path(spec["out"])
         params = RunParams.from_mapping(spec["params"])
         with sigterm_as_interrupt():
-            run(params, out, resume=spec["resume"], progress=say, events=seen, argv=argv)
+            # lock_wait: a run lock still held when a sweep starts this run is most likely that
+            # of the worker of a killed sweep, ending (it gets SIGTERM as its sweep dies)
+            run(params, out, resume=spec["resume"], progress=say, events=seen, argv=argv, lock_wait=15.0)
     except BaseException as e:
         if isinstance(e, (SystemExit, GeneratorExit)):
             raise

@@ -115,3 +115,18 @@ def test_a_paper_sweep_writes_page_figures_claims_and_resumes(lammps_env, capsys
     assert {p: p.stat().st_mtime_ns for p in mtimes} == mtimes
     assert main(["paper", "--preset", "mini.toml", "--out", "P", "--report-only", "--figures", "3A"]) == 0
     assert not (out / "figures" / "fig8.png").exists() and (out / "figures" / "fig3A.png").is_file()
+
+
+@pytest.mark.slow
+@pytest.mark.lammps
+def test_the_tiny_scale_makes_every_figure_and_judges_every_claim(lammps_env, capsys):
+    # what a newcomer runs first (about 15 minutes on 2 cores)
+    assert main(["paper", "--scale", "tiny", "--out", "T"]) == 0
+    paper = json.loads(Path("T/paper.json").read_text())
+    assert paper["counts"]["complete"] == paper["counts"]["runs"] == len(load_sweep(preset_path("tiny")))
+    assert {f["name"] for f in paper["figures"]} == {f"fig{f}" for f in ("2", "3A", "3B", "3C", "4", "5", "6", "7", "8")}
+    claims = json.loads(Path("T/claims.json").read_text())
+    assert [c["id"] for c in claims] == list(CLAIMS)
+    for c in claims:
+        assert c["verdict"] in ("holds", "fails", "inconclusive") and c["rule"] and c["evidence"]
+    assert all(r == "backbone" for r in {p["rattler_rule"] for p in paper["packings"]})
