@@ -79,7 +79,7 @@ from jamanalysis.runs.ensemble import RECORD_FIELDS, ensemble, record
 from jamanalysis.runs.events import last_event
 from jamanalysis.runs.locks import DirBusy, hold
 from jamanalysis.runs.params import PARAM_NAMES, REQUIRED, RunParams
-from jamanalysis.runs.rundir import RunDir
+from jamanalysis.runs.rundir import RESUME_FREE, RunDir
 
 __all__ = ["SweepRun", "load_sweep", "plan", "format_plan", "run_sweep", "run_one", "results_table",
            "ensemble_table", "cycles_table", "check_failed"]
@@ -351,6 +351,25 @@ def run_one(spec_path: str, directory: str) -> dict:
     return {"rc": rc, "wall": wall, "error": err}
 
 
+def _run_retried(spec_path: str, directory: str) -> dict:
+    """:func:`run_one` as a Dask task. Dask runs a task again on another worker when the
+    worker running it dies (up to ``distributed.scheduler.allowed-failures`` times); the
+    run started by the dead worker's attempt was stopped with it (SIGTERM) and left its
+    directory partial, so a spec written for a fresh run (``resume`` false: the directory
+    was empty when the sweep began, and the sweep holds ``sweep.lock``, so no one else
+    wrote it since) is turned into a resume before the run starts again."""
+    spec = Path(spec_path)
+    rd = RunDir(directory)
+    if rd.manifest_path.exists():
+        try:
+            s = json.loads(spec.read_text())
+        except (OSError, ValueError):
+            s = None  # the worker reports an unreadable spec
+        if isinstance(s, dict) and not s.get("resume"):
+            atomic_write_text(spec, dumps_json({**s, "resume": True}))
+    return run_one(spec_path, directory)
+
+
 def _size(path: Path) -> int:
     try:
         return path.stat().st_size
@@ -394,6 +413,11 @@ def run_sweep(runs: list[SweepRun], out: str | os.PathLike, *, executor: str = "
         return _run_sweep(runs, out, executor, workers, scheduler, progress, source, progress_interval)
 
 
+def _computed(params):
+    """``params`` without the parameters that do not change what a run computes."""
+    return {k: v for k, v in params.items() if k not in RESUME_FREE} if isinstance(params, dict) else params
+
+
 def _run_sweep(runs, out: Path, executor, workers, scheduler, progress, source, progress_interval) -> dict:
     """:func:`run_sweep` once ``out/sweep.lock`` is held."""
     say = progress or (lambda m: None)
@@ -405,9 +429,11 @@ def _run_sweep(runs, out: Path, executor, workers, scheduler, progress, source, 
             old = None
         if isinstance(old, dict):
             # a run of blocks is its full parameters (its options may come from either block)
+            # (parameters that do not change what a run computes -- RESUME_FREE: ranks, timeout,
+            # the rattler rule -- may differ: a run resumes with them too)
             mine = {r.name: ("params", r.spec(".")["params"]) if r.blocks else ("options", r.options) for r in runs}
             clash = [n for n, o in old.get("runs", {}).items()
-                     if n in mine and isinstance(o, dict) and o.get(mine[n][0]) != mine[n][1]]
+                     if n in mine and isinstance(o, dict) and _computed(o.get(mine[n][0])) != _computed(mine[n][1])]
             if clash:
                 raise InputError(out, f"holds a sweep whose run {clash[0]} has other options: "
                                  "choose another output directory")
@@ -513,11 +539,15 @@ def _execute(todo, executor: str, workers: int, scheduler: str | None, finished)
         except (OSError, TimeoutError, ValueError) as e:
             raise ParameterError("scheduler", f"cannot reach the Dask scheduler {scheduler!r}: {e}") from None
         try:
-            futs = {client.submit(run_one, str(rd.spec_path.resolve()), str(rd.path.resolve()),
+            futs = {client.submit(_run_retried, str(rd.spec_path.resolve()), str(rd.path.resolve()),
                                   key=f"jamanalysis-{r.name}", pure=False): r
                     for r, rd in todo}
             for f in as_completed(list(futs)):
-                finished(futs[f], f.result())
+                try:
+                    res = f.result()
+                except Exception as e:  # KilledWorker: its workers died allowed-failures + 1 times
+                    res = {"rc": 1, "wall": 0.0, "error": f"the Dask task failed: {type(e).__name__}: {e}"}
+                finished(futs[f], res)
         finally:
             client.close()
             if cluster is not None:

@@ -58,7 +58,7 @@ def test_the_printed_preset_can_be_edited_and_used(capsys):
     text = capsys.readouterr().out
     Path("mine.toml").write_text(text.replace("n = 1000", "n = 500"))
     assert main(["paper", "--preset", "mine.toml", "--dry-run"]) == 0
-    assert "runs from 11 blocks" in capsys.readouterr().out
+    assert "runs from 12 blocks" in capsys.readouterr().out
     assert all(r.params.n == 500 for r in load_sweep("mine.toml"))
 
 
