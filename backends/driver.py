@@ -19,9 +19,9 @@ its template. The driver:
   ``bench/bench_run.py`` compares against).
 
 Chunks grow with the stage time (:class:`ChunkPlan`: 10 % of the elapsed steps, at least
-a fifth of the window), so the stop is at most ~10 % later than the earliest possible one
-and the per-chunk cost stays negligible. The reference engine runs the same plan inside
-its own process.
+a fifth of the window; a backend may ask for another fraction, ``chunk_growth``), so the
+stop is at most ~10 % later than the earliest possible one and the per-chunk cost stays
+negligible. The reference engine runs the same plan inside its own process.
 """
 
 from __future__ import annotations
@@ -94,26 +94,27 @@ class StageContext:
 
 @dataclass(frozen=True)
 class ChunkPlan:
-    """The ``run`` chunks of a stage: each 10 % of the steps so far, at least a fifth of
-    the window and at most 50000 steps (both multiples of the thermo interval), never past
-    the time cap."""
+    """The ``run`` chunks of a stage: each ``growth`` (10 %) of the steps so far, at least
+    a fifth of the window and at most 50000 steps (both multiples of the thermo interval),
+    never past the time cap."""
 
     every: int
     min_chunk: int
     max_chunk: int
     cap_steps: int
+    growth: float = 0.1
 
     @classmethod
-    def for_stage(cls, stage: Stage, system: SystemSpec, every: int) -> "ChunkPlan":
+    def for_stage(cls, stage: Stage, system: SystemSpec, every: int, growth: float = 0.1) -> "ChunkPlan":
         window_steps = stage.window_time / system.dt
         min_chunk = max(every, int(math.ceil(window_steps / 5 / every)) * every)
         max_chunk = max(min_chunk, 50000 // every * every)
         cap_steps = int(math.ceil(stage.max_time / system.dt / every)) * every
-        return cls(every=every, min_chunk=min_chunk, max_chunk=max_chunk, cap_steps=cap_steps)
+        return cls(every=every, min_chunk=min_chunk, max_chunk=max_chunk, cap_steps=cap_steps, growth=growth)
 
     def next(self, steps: int) -> int:
         """The length of the chunk after ``steps`` steps."""
-        return min(max(self.min_chunk, int(0.1 * steps) // self.every * self.every), self.max_chunk,
+        return min(max(self.min_chunk, int(self.growth * steps) // self.every * self.every), self.max_chunk,
                    self.cap_steps - steps)
 
 
@@ -180,11 +181,14 @@ class StageDriver:
         Further files of a previous attempt to remove before a stage.
     progress_interval
         Seconds between progress lines.
+    chunk_growth
+        The :class:`ChunkPlan`'s growth: a chunk is this fraction of the steps so far (a
+        stage stops at most that fraction after the first check that could stop it).
     """
 
     def __init__(self, template, profile: CommandProfile, *, label: str, argv: Callable[[int], list[str]],
                  quit_command: str = "quit\n", finish: Callable[[StageContext, list[str]], None] | None = None,
-                 scratch: tuple[str, ...] = (), progress_interval: float = 2.0):
+                 scratch: tuple[str, ...] = (), progress_interval: float = 2.0, chunk_growth: float = 0.1):
         self.template = template
         self.profile = profile
         self.label = label
@@ -193,6 +197,7 @@ class StageDriver:
         self.finish = finish
         self.scratch = tuple(scratch)
         self.progress_interval = progress_interval
+        self.chunk_growth = float(chunk_growth)
 
     def clear(self, ctx: StageContext) -> None:
         """Create the stage directory and remove the outputs of an earlier attempt."""
@@ -211,7 +216,7 @@ class StageDriver:
         Raises :class:`BackendError` when the engine fails, times out or leaves a file out."""
         stage, system, directory, tpl = ctx.stage, ctx.system, ctx.directory, self.template
         argv = self.argv(ctx.ranks)
-        plan = ChunkPlan.for_stage(stage, system, tpl.thermo_every(system))
+        plan = ChunkPlan.for_stage(stage, system, tpl.thermo_every(system), self.chunk_growth)
         sent = [setup]
         series = ThermoSeries()
         final_row: list[float] = []

@@ -9,17 +9,30 @@ What differs from LAMMPS, and how the backend handles it:
   absolute_damping on`` with ``kn``, ``kt``, ``gamman_abs``, ``gammat_abs``,
   ``coefficientFriction`` (``fix property/global``): the paper's spring–dashpot–slider,
   with the damping given as an absolute coefficient m_eff γ — one value per type pair,
-  so the backend runs monodisperse systems only. LIGGGHTS caps the tangential *spring*
-  at μ|F_n| and adds the dashpot on top (LAMMPS caps the sum): see docs/analysis.md.
+  so the backend runs monodisperse systems only. Two differences from LAMMPS's
+  ``gran/hooke/history`` (measured on two spheres, ``tests/backends/test_liggghts_contact.py``):
+  LIGGGHTS compares the tangential *spring* alone with μ|F_n| — below that cap the force
+  is spring + dashpot, which exceeds μ|F_n| for m_eff γ_t/k_t of sliding time, by up to
+  m_eff γ_t |v_t|; above it, the capped spring without the dashpot (LAMMPS caps spring +
+  dashpot) — and it takes the contact's lever arm as R − δ/2 (LAMMPS: R), for the
+  surface velocity and for the torque. Normal force and restitution are the same.
 * **Stress control.** LIGGGHTS has no ``fix nph/sphere``. A stress stage is a servo on
   ``fix deform`` (``x variable v_dx v_vx``, the same for y and z, ``remap x``): each cell
   length moves at the strain rate ε̇_α = (P_αα − P)/(P T_s), with P_αα the measured
   pressure (``compute stress/atom`` summed by ``compute reduce``, made current every step
-  through ``fix ave/time 1 1 1``) and T_s = max(P_damp, 10 Δt k_n/(d P)): the second
-  bound keeps the loop stable at jamming, where dP/dε ~ k_n/d ≫ P. Only case iii
-  (diagonal = P, rectilinear cell) has this form; it is a first-order stress control,
-  not the paper's barostat (no cell mass, no drag), so its packings compare with the
-  LAMMPS backend's case iii statistically, not step by step.
+  through ``fix ave/time 1 1 1``) and T_s = max(P_damp, t_k k_n/(d P)) (:func:`servo_time`).
+  Near jamming the gain is then d/(k_n t_k), set by the contact stiffness: a jammed
+  packing's stiffness −dP_αα/dε_α ≈ k_n/d ≫ P closes the loop in ≈ t_k, whatever P
+  (measured: N = 300 jammed at P = 1e-2, a 1 % step of the target relaxes by 1/e within
+  0.2 τ at t_k = 0.2 τ, in 2.1 τ at t_k = 2 τ; t_k = :data:`STIFFNESS_TIME` = 0.2 τ =
+  10 Δt at the default time step;
+  ``LiggghtsBackend(stiffness_time=SLOW_STIFFNESS_TIME)``, 2 τ, is a ten times slower
+  gain). While dilute (P_αα ≈ 0) the cell shrinks at 1/T_s. Only case iii (diagonal = P,
+  rectilinear cell) has this form; it is a first-order stress control, not the paper's
+  barostat (no cell mass, no drag), so its packings compare with the LAMMPS backend's
+  case iii statistically, not step by step. The driver checks the stop condition after
+  chunks of 1 % of the stage (:data:`CHUNK_GROWTH`; at least a fifth of the window), so
+  a stage stops within that of the first check at which the criterion holds.
 * **Output.** Thermo has no ``press``/``pxx`` keywords: the columns of
   :data:`jamanalysis.backends.thermo.THERMO_COLUMNS` are equal-style variables. The dump box bounds
   are written with 6 digits (``%g``) and the contacts come from ``compute
@@ -27,7 +40,8 @@ What differs from LAMMPS, and how the backend handles it:
   after the run :meth:`LiggghtsBackend.finish_files` writes ``atoms.dump`` with the
   cell printed at 15 digits and ``contacts.dump`` in the LAMMPS backend's layout
   (``id1 id2 dist fn ft_x ft_y ft_z |ft|``) through :mod:`jamanalysis.io.write`,
-  keeping LIGGGHTS's own as ``*.liggghts.dump``.
+  keeping LIGGGHTS's own as ``*.liggghts.dump``. The final row's stress is the
+  compute's own at the dumped state (``fix ave/time`` would give the last step's).
 
 * **Stages from a previous state** (methods II–V): ``read_restart`` (atoms, cell,
   velocities, spins, tangential history), then the fixes, pair style and computes again.
@@ -39,11 +53,14 @@ What differs from LAMMPS, and how the backend handles it:
   to the target φ_all (s from the previous cell), after a ``run 0`` that takes up the
   restart's per-atom data, then ``fix nve/sphere`` at fixed cell.
 
-Not yet: stress cases i/ii, MPI ranks, polydisperse systems.
+Not yet: MPI ranks, polydisperse systems. Stress cases i/ii need a triclinic cell, and
+LIGGGHTS 3.8 computes no force for contacts through the periodic boundary of one (and
+hangs at a tilt flip): see docs/backends.md.
 """
 
 from __future__ import annotations
 
+import math
 import re
 import shutil
 import subprocess
@@ -52,25 +69,44 @@ from pathlib import Path
 import numpy as np
 
 from jamanalysis._util import atomic_write_text
-from jamanalysis.errors import BackendError
+from jamanalysis.errors import BackendError, ParameterError
 
 from .base import (Backend, InitialState, Protocol, Stage, StageResult, SystemSpec, Template, UnsupportedRequest,
                    initial_state)
 from .driver import StageContext, StageDriver
 from .lammps import ATOM_COLUMNS, CONTACT_COLUMNS, _g, data_file, run_command, thermo_every
 from .process import CommandProfile
-from .thermo import TENSOR, THERMO_COLUMNS
+from .thermo import TENSOR, THERMO_COLUMNS, THERMO_HEADER
 
-__all__ = ["LiggghtsTemplate", "LiggghtsProfile", "LiggghtsBackend", "servo_time", "write_lammps_contacts"]
+__all__ = ["LiggghtsTemplate", "LiggghtsProfile", "LiggghtsBackend", "servo_time", "write_lammps_contacts",
+           "STIFFNESS_TIME", "SLOW_STIFFNESS_TIME", "CHUNK_GROWTH"]
 
 BOX_MARKER = "@@jamanalysis-box"
-#: Thermo keywords LIGGGHTS has; the other columns are equal-style variables of that name.
+#: Thermo keywords LIGGGHTS has; the other columns are equal-style variables named as
+#: LAMMPS's header names them (:data:`HEADER`).
 NATIVE_THERMO = ("ke", "vol")
+#: Thermo column → its name in LAMMPS's log header (``pxx`` → ``Pxx``).
+HEADER = dict(zip(THERMO_COLUMNS, THERMO_HEADER))
+DIAGONAL = ("pxx", "pyy", "pzz")
 
 
-def servo_time(stage: Stage, system: SystemSpec) -> float:
-    """T_s of the stress servo: max(P_damp, 10 Δt k_n / (d P))."""
-    return max(float(stage.pdamp), 10.0 * system.dt * system.kn / float(stage.pressure))
+#: The servo's stiffness time t_k (τ) by default: near jamming the servo's gain is
+#: d/(k_n t_k) (see :func:`servo_time`).
+STIFFNESS_TIME = 0.2
+#: A ten times slower gain near jamming (``LiggghtsBackend(stiffness_time=SLOW_STIFFNESS_TIME)``).
+SLOW_STIFFNESS_TIME = 2.0
+#: The driver's chunk growth: a stage stops at most 1 % (or a fifth of the window) after
+#: the criterion first holds at a check.
+CHUNK_GROWTH = 0.01
+
+
+def servo_time(stage: Stage, system: SystemSpec, stiffness_time: float = STIFFNESS_TIME) -> float:
+    """T_s of the stress servo, ε̇_α = (P_αα − P)/(P T_s): max(P_damp, t_k k_n/(d P)),
+    t_k = ``stiffness_time``, d the particles' diameter."""
+    if not (math.isfinite(stiffness_time) and stiffness_time > 0):
+        raise ParameterError("stiffness_time", f"must be positive, not {stiffness_time!r}")
+    d = float(np.mean(system.diameter_array()))
+    return max(float(stage.pdamp), float(stiffness_time) * system.kn / (d * float(stage.pressure)))
 
 
 class LiggghtsTemplate(Template):
@@ -86,20 +122,40 @@ class LiggghtsTemplate(Template):
     thermo_every = staticmethod(thermo_every)
     run_command = staticmethod(run_command)
 
+    @staticmethod
+    def model(system: SystemSpec) -> list[str]:
+        """The contact model's lines (material fixes, ``pair_style``, ``pair_coeff``): the
+        damping as an absolute coefficient m_eff γ, m_eff = m/2 of two equal spheres."""
+        meff = 0.5 * float(system.masses()[0])
+        return [
+            # required by the granular framework, unused by hooke/stiffness
+            "fix jam_m1 all property/global youngsModulus peratomtype 1e5",
+            "fix jam_m2 all property/global poissonsRatio peratomtype 0.3",
+            "fix jam_m3 all property/global coefficientRestitution peratomtypepair 1 0.5",
+            f"fix jam_m4 all property/global coefficientFriction peratomtypepair 1 {_g(system.mu)}",
+            f"fix jam_m5 all property/global kn peratomtypepair 1 {_g(system.kn)}",
+            f"fix jam_m6 all property/global kt peratomtypepair 1 {_g(system.kt)}",
+            f"fix jam_m7 all property/global gamman_abs peratomtypepair 1 {_g(meff * system.gamma_n)}",
+            f"fix jam_m8 all property/global gammat_abs peratomtypepair 1 {_g(meff * system.gamma_t)}",
+            "pair_style gran model hooke/stiffness tangential history absolute_damping on",
+            "pair_coeff * *"]
+
     def data_file(self, state: InitialState, system: SystemSpec) -> str:
         """``read_data`` file of the initial state (atom_style granular: id type diameter
         density x y z; a rectilinear cell)."""
         return data_file(state, system, triclinic=False, title="LIGGGHTS data file", atoms_section="Atoms")
 
     def stage_input(self, stage: Stage, system: SystemSpec, *, start: str, previous: str | None = None,
-                    target_phi: float | None = None, lengths=None, step0: int = 0, **_) -> str:
+                    target_phi: float | None = None, lengths=None, step0: int = 0,
+                    stiffness_time: float = STIFFNESS_TIME, **_) -> str:
         """Setup of a stage, up to the first ``run``: a stress stage (case iii) from the
         data file (``start="data"``) or from the restart file ``previous``
         (``start="restart"``), a volume stage from a restart. ``lengths``: the cell lengths
         at the start, the servo's reference (default from the data file: the initial
         state's; from a restart it must be given: the previous state's). ``step0``: the
         timestep of that state (LIGGGHTS keeps counting after ``read_restart``, and its
-        ``reset_timestep`` would stall ``fix ave/time``: stage steps and time count from it)."""
+        ``reset_timestep`` would stall ``fix ave/time``: stage steps and time count from it).
+        ``stiffness_time``: the servo's t_k (:func:`servo_time`)."""
         volume = stage.kind == "volume"
         if not volume and stage.stress != "iii":
             raise ValueError("the LIGGGHTS backend runs stress stages of case iii only")
@@ -114,15 +170,14 @@ class LiggghtsTemplate(Template):
             if start == "restart":
                 raise ValueError("a restart start needs the cell lengths of the previous state")
             lengths = (float(initial_state(system).length),) * 3
-        m = float(system.masses()[0])
-        meff = 0.5 * m
         every = thermo_every(system)
         if volume:
             head = f"volume: cell scaled to phi_all={target_phi!r}, then relaxed at fixed cell"
         else:
             P = float(stage.pressure)
-            ts = servo_time(stage, system)
-            head = f"stress P={P!r} case iii (servo on fix deform, T_s={ts!r})"
+            ts = servo_time(stage, system, stiffness_time)
+            head = (f"stress P={P!r} case iii (servo on fix deform, T_s={ts!r}, "
+                    f"t_k={float(stiffness_time)!r})")
         out = [f"# jamanalysis stage {stage.name!r}: {head}",
                f"# N={system.n} mu={system.mu!r} dt={system.dt!r} pdamp={stage.pdamp!r}",
                "# run from the stage directory: liggghts -in in.lammps -log log.lammps", "",
@@ -134,28 +189,18 @@ class LiggghtsTemplate(Template):
             # the restart keeps the atoms, cell, units and the tangential history (a
             # fix of the pair style); fixes, pair style and computes are set again
             out += [f"read_restart {previous}", "newton off", "communicate single vel yes"]
-        out += ["neighbor 0.3 bin", "neigh_modify delay 0 every 1 check yes",
-               # required by the granular framework, unused by hooke/stiffness
-               "fix jam_m1 all property/global youngsModulus peratomtype 1e5",
-               "fix jam_m2 all property/global poissonsRatio peratomtype 0.3",
-               "fix jam_m3 all property/global coefficientRestitution peratomtypepair 1 0.5",
-               f"fix jam_m4 all property/global coefficientFriction peratomtypepair 1 {_g(system.mu)}",
-               f"fix jam_m5 all property/global kn peratomtypepair 1 {_g(system.kn)}",
-               f"fix jam_m6 all property/global kt peratomtypepair 1 {_g(system.kt)}",
-               f"fix jam_m7 all property/global gamman_abs peratomtypepair 1 {_g(meff * system.gamma_n)}",
-               f"fix jam_m8 all property/global gammat_abs peratomtypepair 1 {_g(meff * system.gamma_t)}",
-               "pair_style gran model hooke/stiffness tangential history absolute_damping on",
-               "pair_coeff * *", f"timestep {_g(system.dt)}", "",
+        out += ["neighbor 0.3 bin", "neigh_modify delay 0 every 1 check yes", *self.model(system),
+                f"timestep {_g(system.dt)}", "",
                # computes that the final dumps use must exist before the first run
                "compute jam_pl all pair/gran/local id force_normal force_tangential delta",
                "compute jam_sa all stress/atom",
                "compute jam_sr all reduce sum " + " ".join(f"c_jam_sa[{k}]" for k in range(1, 7)),
                "fix jam_ps all ave/time 1 1 1 " + " ".join(f"c_jam_sr[{k}]" for k in range(1, 7)),
-               f"variable step equal step-{step0}",
-               f"variable time equal (step-{step0})*{_g(system.dt)}"]
+               f"variable {HEADER['step']} equal step-{step0}",
+               f"variable {HEADER['time']} equal (step-{step0})*{_g(system.dt)}"]
         for k, (_, c) in enumerate(TENSOR, start=1):
-            out.append(f"variable {c} equal -f_jam_ps[{k}]/vol")
-        out.append("variable press equal (v_pxx+v_pyy+v_pzz)/3")
+            out.append(f"variable {HEADER[c]} equal -f_jam_ps[{k}]/vol")
+        out.append(f"variable {HEADER['press']} equal " + "(" + "+".join(f"v_{HEADER[c]}" for c in DIAGONAL) + ")/3")
         if volume:
             # the affine change of the cell to the target, from the previous cell: the
             # restart's per-atom data must be taken up by a run 0 first (as in LAMMPS)
@@ -163,17 +208,19 @@ class LiggghtsTemplate(Template):
             out += ["fix jam_nve all nve/sphere", "run 0", "",
                     f"change_box all x scale {_g(scale)} y scale {_g(scale)} z scale {_g(scale)} remap", ""]
         else:
-            for d, c, L in zip("xyz", ("pxx", "pyy", "pzz"), lengths):
-                out.append(f"variable jam_v{d} equal l{d}*(v_{c}-{_g(P)})/({_g(P * ts)})")
+            for d, c, L in zip("xyz", DIAGONAL, lengths):
+                out.append(f"variable jam_v{d} equal l{d}*(v_{HEADER[c]}-{_g(P)})/({_g(P * ts)})")
                 out.append(f"variable jam_d{d} equal l{d}-{_g(L)}+v_jam_v{d}*dt")
             out += ["fix jam_nve all nve/sphere",
                     "fix jam_servo all deform 1 x variable v_jam_dx v_jam_vx y variable v_jam_dy v_jam_vy "
                     "z variable v_jam_dz v_jam_vz remap x", ""]
         out += [
                 f"thermo {every}",
-                # variables named as the LAMMPS backend's thermo keywords: the log's
-                # header reads the same (step time KinEng press pxx ... Volume)
-                "thermo_style custom " + " ".join(c if c in NATIVE_THERMO else f"v_{c}" for c in THERMO_COLUMNS),
+                # variables named as LAMMPS's thermo header: the log's header reads the
+                # same (Step Time KinEng Press Pxx ... Volume), and a reader of the log
+                # finds every chunk's table by its Step column
+                "thermo_style custom " + " ".join(c if c in NATIVE_THERMO else f"v_{HEADER[c]}"
+                                                  for c in THERMO_COLUMNS),
                 "thermo_modify norm no flush yes format float %.17g",
                 ""]
         return "\n".join(out) + "\n"
@@ -184,8 +231,12 @@ class LiggghtsTemplate(Template):
         f_atoms = " ".join(["%d", "%d"] + ["%.17g"] * (len(ATOM_COLUMNS) - 2))
         f_contacts = " ".join(["%.17g"] * 10)
         cols = " ".join(f"c_jam_pl[{k}]" for k in range(1, 11))
+        fresh = [f"variable {HEADER[c]} equal -c_jam_sr[{k}]/vol" for k, (_, c) in enumerate(TENSOR, start=1)]
         return "\n".join([
             "# final state: dumped at the setup of a run 0",
+            # the run 0 row's stress from the compute itself: fix ave/time holds the last
+            # step's value, which differed from the dumped state's by 2.3e-5 P (docs/backends.md)
+            *fresh,
             f"dump jam_atoms all custom 1 {self.raw_atoms} {' '.join(ATOM_COLUMNS)}",
             f'dump_modify jam_atoms sort id format "{f_atoms}"',
             f"dump jam_contacts all local 1 {self.raw_contacts} {cols}",
@@ -248,20 +299,26 @@ class LiggghtsProfile(CommandProfile):
 
 class LiggghtsBackend(Backend):
     """LIGGGHTS through :class:`LiggghtsTemplate`, :class:`LiggghtsProfile` and the shared
-    :class:`~jamanalysis.backends.driver.StageDriver`."""
+    :class:`~jamanalysis.backends.driver.StageDriver` (chunks of :data:`CHUNK_GROWTH`).
+
+    ``stiffness_time``: the servo's t_k (:func:`servo_time`; :data:`STIFFNESS_TIME` by
+    default, :data:`SLOW_STIFFNESS_TIME` for a ten times slower gain near jamming)."""
 
     name = "liggghts"
     capabilities = frozenset({"stress-iii", "volume"})
 
     def __init__(self, command: list[str] | None = None, timeout: float | None = None,
-                 progress_interval: float = 2.0):
+                 progress_interval: float = 2.0, stiffness_time: float = STIFFNESS_TIME):
+        if not (math.isfinite(stiffness_time) and stiffness_time > 0):
+            raise ParameterError("stiffness_time", f"must be positive, not {stiffness_time!r}")
+        self.stiffness_time = float(stiffness_time)
         self.template = LiggghtsTemplate()
         self.profile = LiggghtsProfile(command=command, timeout=timeout)
         self.driver = StageDriver(self.template, self.profile, label="LIGGGHTS", argv=self.engine_argv,
                                   quit_command="",  # LIGGGHTS has no quit: it ends at the end of its input
                                   finish=self.finish_files,
                                   scratch=(self.template.raw_atoms, self.template.raw_contacts),
-                                  progress_interval=progress_interval)
+                                  progress_interval=progress_interval, chunk_growth=CHUNK_GROWTH)
         self.unavailable_reason = ("LIGGGHTS (liggghts) not found: install Debian's liggghts "
                                    "(apt-get install liggghts) or set LIGGGHTS_COMMAND")
 
@@ -284,13 +341,13 @@ class LiggghtsBackend(Backend):
             state = initial_state(system)
             atomic_write_text(ctx.directory / tpl.data, tpl.data_file(state, system))
             return tpl.stage_input(stage, system, start="data", target_phi=ctx.target_phi,
-                                   lengths=(float(state.length),) * 3)
+                                   lengths=(float(state.length),) * 3, stiffness_time=self.stiffness_time)
         from jamanalysis.io.dump import DumpReader
 
         f = DumpReader(Path(ctx.previous).parent / tpl.atoms).read("last")
         return tpl.stage_input(stage, system, start="restart", previous=ctx.previous_relative(),
                                target_phi=ctx.target_phi, lengths=tuple(float(x) for x in f.box.lengths),
-                               step0=int(f.timestep))
+                               step0=int(f.timestep), stiffness_time=self.stiffness_time)
 
     def run_stage(self, stage: Stage, system: SystemSpec, directory: Path, *, previous: Path | None,
                   target_phi: float | None = None, ranks: int = 1, progress=None, label: str = "") -> StageResult:

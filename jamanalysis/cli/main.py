@@ -239,7 +239,7 @@ def _register_optional(sub) -> None:
     import importlib
 
     for name in ("jamanalysis.cli.run", "jamanalysis.cli.sweep", "jamanalysis.cli.fit", "jamanalysis.cli.report",
-                 "jamanalysis.cli.paper"):
+                 "jamanalysis.cli.paper", "jamanalysis.cli.compare"):
         try:
             mod = importlib.import_module(name)
         except ModuleNotFoundError as e:

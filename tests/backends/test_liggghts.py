@@ -31,13 +31,13 @@ def test_stage_input_has_the_model_and_the_servo():
     assert "fix jam_m4 all property/global coefficientFriction peratomtypepair 1 0.3" in lines
     ts = servo_time(stage(), system)
     assert ts == pytest.approx(max(2.25, 10 * 0.02 / 1e-2))
-    assert f"variable jam_vx equal lx*(v_pxx-0.01)/({0.01 * ts!r})" in lines
+    assert f"variable jam_vx equal lx*(v_Pxx-0.01)/({0.01 * ts!r})" in lines
     assert "variable jam_dx equal lx-12.5+v_jam_vx*dt" in lines
     assert any(s.startswith("fix jam_servo all deform 1 x variable v_jam_dx v_jam_vx") for s in lines)
-    # the thermo columns of the LAMMPS backend, in its order
+    # the thermo columns of the LAMMPS backend, in its order, named as its log header
     ts_line = next(s for s in lines if s.startswith("thermo_style"))
-    assert ts_line.split()[2:] == ["v_step", "v_time", "ke", "v_press", "v_pxx", "v_pyy", "v_pzz",
-                                   "v_pxy", "v_pxz", "v_pyz", "vol"]
+    assert ts_line.split()[2:] == ["v_Step", "v_Time", "ke", "v_Press", "v_Pxx", "v_Pyy", "v_Pzz",
+                                   "v_Pxy", "v_Pxz", "v_Pyz", "vol"]
     with pytest.raises(ValueError):
         LiggghtsTemplate().stage_input(stage(stress="i"), system, start="data", lengths=(12.5,) * 3)
     # from a restart: the previous cell and timestep are the servo's and the clock's origin
@@ -49,7 +49,7 @@ def test_stage_input_has_the_model_and_the_servo():
     assert lines.index("read_restart ../00-P0/state.restart") < lines.index("newton off")
     assert "read_data initial.data" not in lines and "reset_timestep 0" not in lines
     assert "variable jam_dz equal lz-9.0+v_jam_vz*dt" in lines
-    assert "variable time equal (step-61400)*0.02" in lines
+    assert "variable Time equal (step-61400)*0.02" in lines
     # the template keeps no state between stages: the next stage's input depends on its arguments only
     again = tpl.stage_input(stage(), system, start="data", lengths=(12.5, 12.5, 12.5))
     assert again == text and vars(tpl) == {}
@@ -113,8 +113,13 @@ def test_method_II_continues_from_the_dense_state(tmp_path):
     # the first thermo row of stage 2 is the restarted state: stage 1's pressure and cell
     from jamanalysis.io.thermo import read_log
 
-    first = read_log(out / "stages" / "01-Pf" / "log.lammps")[0]
+    sections = read_log(out / "stages" / "01-Pf" / "log.lammps")
+    first = sections[0]
     assert first["step"][0] == 0 and first["time"][0] == 0
+    # every chunk's table is read from the log: one row per τ from 0 to the end
+    pf = json.loads((out / "stages" / "01-Pf" / "result.json").read_text())
+    steps = np.unique(np.concatenate([s["step"] for s in sections]))
+    assert len(sections) > 2 and steps[-1] == pf["steps"] and len(steps) == round(pf["time"]) + 1
     assert first["press"][0] == pytest.approx(p0["pressure"], rel=1e-6)
     assert first["vol"][0] == pytest.approx(300 * np.pi / 6 / p0["phi_all"], rel=1e-12)
     pt = summary["pressure_tensor"]

@@ -180,16 +180,19 @@ def table_frame(columns: list[str], arr: np.ndarray, path: str, lines: list[int]
     Raises
     ------
     InputError
-        A step value that is not an integer (``lines`` gives each row's line number).
+        A step value that is not an integer, or beyond a 64-bit integer (``lines`` gives
+        each row's line number).
     """
     cols = {}
     for j, c in enumerate(columns):
         v = arr[:, j]
         if c.lower() in _STEP_NAMES and not any(k.lower() in _STEP_NAMES for k in columns[:j]):
             ok = np.isfinite(v) & (v == np.round(v))
-            if not np.all(ok):
-                k = int(np.flatnonzero(~ok)[0])
-                raise InputError(path, f"{c} value {float(v[k]):g} is not an integer", f"line {lines[k]}")
+            fits = np.abs(np.where(ok, v, 0.0)) < 2.0 ** 63  # a step beyond int64 would cast to garbage
+            if not np.all(ok & fits):
+                k = int(np.flatnonzero(~(ok & fits))[0])
+                what = "is not an integer" if not ok[k] else "is beyond the range of a step (a 64-bit integer)"
+                raise InputError(path, f"{c} value {float(v[k]):g} {what}", f"line {lines[k]}")
             v = v.astype(np.int64)
         cols[c] = v
     return pd.DataFrame(cols, columns=columns) if columns else pd.DataFrame()
