@@ -103,7 +103,6 @@ def published(df: pd.DataFrame) -> str:
     def add(what, ref, g, q):
         rows.append(f"| {what} | {ref} | {_ms(g[q]) if len(g) else '– (no runs)'} ({q}, {len(g)} runs) |")
 
-    pmin = float(pd.to_numeric(df["pressure"]).min()) if len(df) else math.nan
     for mu, qs in ((0.0, (("phi_all", "φ_J ≈ 0.639 (frictionless random close packing)"),
                           ("Z_all", "Z ≈ 6 (isostatic)"))),
                    (0.3, (("phi", "φ ≈ 0.593 (Agnolin & Roux 2007, direct compression)"),
@@ -115,11 +114,18 @@ def published(df: pd.DataFrame) -> str:
             g = g[pd.to_numeric(g["pressure"]) == p]
             for q, ref in qs:
                 add(f"μ = {mu:g}, method I from rest, P = {p:g}", ref, g, q)
-    g = sel(method="I")
+    g = sel(method="I", mu=0.2)
     if len(g) and "kinetic" in g.columns:
-        g = g[(pd.to_numeric(g["kinetic"]) > 0) & (pd.to_numeric(g["pressure"]) == pmin)]
-        for q in ("phi", "phi_all"):
-            add(f"method I with P_i^kinetic > 0, P = {pmin:g}", "φ(P → 0) ≈ 0.63 (the paper, Fig. 7)", g, q)
+        g = g[pd.to_numeric(g["kinetic"]) > 0]
+        for kin in sorted(pd.to_numeric(g["kinetic"]).unique()):
+            gk = g[pd.to_numeric(g["kinetic"]) == kin]
+            pk = float(pd.to_numeric(gk["pressure"]).min())
+            gk = gk[pd.to_numeric(gk["pressure"]) == pk]
+            if "drag" in gk.columns:
+                gk = gk[pd.to_numeric(gk["drag"]) == 0]
+            for q in ("phi", "phi_all"):
+                add(f"method I, μ = 0.2, P_i^kinetic = {kin:g}, f_drag = 0, P = {pk:g}", "φ(P → 0) ≈ 0.63 (the paper, Figs. 5, 7)",
+                    gk, q)
     g = sel(method="V")
     if len(g):
         add(f"method V, lowest targets (P_f = {pd.to_numeric(g['pressure']).min():g})",
@@ -128,13 +134,32 @@ def published(df: pd.DataFrame) -> str:
     return "\n".join(["| ours | published | ours: mean ± std over seeds |", "|---|---|---|"] + rows)
 
 
+def results(d: Path) -> pd.DataFrame:
+    """The sweep's runs, one row each (``results.csv``'s columns), read from the run
+    directories themselves: the sweep writes ``results.csv`` only when it ends, and a sweep
+    still running (or interrupted) has complete runs too."""
+    from jamanalysis.runs.ensemble import run_row
+
+    sweep = json.loads((d / "sweep.json").read_text())
+    rows = []
+    for name, info in sweep["runs"].items():
+        rd = d / "runs" / name
+        if not (rd / "manifest.json").is_file():
+            rows.append({"run": name, "status": "pending", "blocks": ";".join(info.get("blocks") or [])})
+            continue
+        row = run_row(rd)
+        row["blocks"] = ";".join(info.get("blocks") or [])
+        rows.append(row)
+    return pd.DataFrame(rows)
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("dir", type=Path)
     ap.add_argument("--copy-tables", type=Path, metavar="OUT_DIR")
     a = ap.parse_args(argv)
     claims = json.loads((a.dir / "claims.json").read_text())
-    df = pd.read_csv(a.dir / "results.csv")
+    df = results(a.dir)
     print("## Claims\n")
     print(claims_table(claims))
     print("\n## Published values\n")
@@ -143,9 +168,10 @@ def main(argv=None) -> int:
     print(block_tables(df))
     if a.copy_tables:
         a.copy_tables.mkdir(parents=True, exist_ok=True)
-        for name in ("claims.json", "results.csv", "ensemble.csv", "cycles.csv"):
+        for name in ("claims.json", "ensemble.csv", "cycles.csv"):
             if (a.dir / name).is_file():
                 shutil.copyfile(a.dir / name, a.copy_tables / name)
+        df.drop(columns=["path"], errors="ignore").to_csv(a.copy_tables / "results.csv", index=False)
         paper = json.loads((a.dir / "paper.json").read_text())
         for f in paper.get("figures", []):
             f.pop("files", None)
