@@ -25,7 +25,7 @@ from typing import Any, Callable, Iterator
 from .contacts import Contacts, contacts_from_local, contacts_from_positions
 from .errors import InputError, JamError, ParameterError
 from .frame import Frame
-from .io import dump as _dump
+from .io import _columns
 from .io._lines import LineSource, open_binary, release
 from .io.dump import DumpReader, LocalDumpReader
 
@@ -282,7 +282,7 @@ _WORKER: _Context | None = None
 def _init_worker(ctx: _Context) -> None:
     global _WORKER
     _WORKER = ctx
-    _dump.ARROW_THREADS = False  # the processes are the parallelism
+    _columns.ARROW_THREADS = False  # the processes are the parallelism
 
 
 def _run_in_worker(task: _Task):
@@ -376,8 +376,10 @@ def map_frames(fn: Callable[[Frame, Contacts], Any], atoms: str | os.PathLike,
                 report(task)
                 yield out
         return
-    if ctx.local is None:
-        import scipy.spatial  # noqa: F401  (imported once, before the workers fork)
+    # imported once here, before the workers fork, rather than in each of them
+    _columns._arrow()
+    if ctx.local is None:  # the k-d tree of contacts_from_positions
+        import scipy.spatial  # noqa: F401
     pool = _pool(ctx, jobs)
     inflight: deque = deque()
     try:

@@ -72,7 +72,27 @@ def format_table(records: list[dict]) -> str:
     return out.getvalue()
 
 
+def _small_pages() -> None:
+    """Have numpy stop asking for transparent huge pages for its arrays.
+
+    On this VM (THP ``madvise`` mode, defrag on madvise) each huge page numpy asks for is
+    compacted and zeroed on first touch: ``analyze`` of the 409,600-particle wide benchmark
+    frame spent 1.6-2.5 s of system time doing so, 0.22-0.24 s without (wall 4.5-6.7 s
+    against 3.0-3.3 s, same run, loaded 2-core machine). Worker processes fork from here
+    and inherit it.
+    """
+    try:
+        from numpy._core.multiarray import _set_madvise_hugepage
+    except ImportError:  # numpy < 2
+        try:
+            from numpy.core.multiarray import _set_madvise_hugepage
+        except ImportError:
+            return
+    _set_madvise_hugepage(False)
+
+
 def cmd_analyze(args) -> int:
+    _small_pages()
     # Overflow in absurd (but finite) input must not surface as numpy warnings.
     with np.errstate(all="ignore"):
         return _analyze_command(args)
@@ -158,10 +178,12 @@ def _print_notes(records: list[dict], cascades: list) -> None:
                 count[key] += 1
     for key, more in count.items():
         if more:
-            print(f"{PROG}: note: ... and {more} more frame(s) with a note like that one", file=sys.stderr)
+            print(f"{PROG}: note: {more} more frame(s) had the note '{first[key]}' with other numbers",
+                  file=sys.stderr)
 
 
 def _analyze_command(args) -> int:
+    import jamanalysis.analysis  # noqa: F401  (before worker processes fork: imported once)
     from jamanalysis.peratom import per_particle_csv, per_particle_dump_frame
     from jamanalysis.pipeline import default_jobs, map_frames, parse_frame_selector
     from jamanalysis.structure import require_freud

@@ -7,28 +7,14 @@ scaled-unwrapped (``xsu``), with optional image flags; boxes may be orthogonal, 
 triclinic (``xy xz yz``) or general triclinic (``abc origin``); boundary flags (``pp``,
 ``fm``, ...) are kept.
 
-Parser: pyarrow's CSV reader, on the frame's lines as written by LAMMPS and LIGGGHTS (one
-space between fields, with or without one after the last). It converts only the columns
-asked for, yet checks that every row has as many fields as the header names (a malformed
-row is an error, as with all columns parsed), parses floats correctly rounded, and can use
-threads (:func:`_arrow_threads`). Measured on the 16-column, 409,600-row benchmark dump
-(114 MB, loaded 2-core machine, same run): 0.44-0.8 s for the 9 columns an analysis needs,
-against 1.34 s for pandas' C parser on all columns and 0.78 s with ``usecols`` (which no
-longer rejects short rows); its import costs 0.07 s against pandas' 0.36-0.5 s. A frame it
-refuses (several spaces between fields, tabs, a malformed row) goes to pandas' C parser
-with whitespace separators, which reads what it can and words the errors.
-
-Precision: each frame records how many significant digits its coordinates and box bounds
-were written with (:class:`DumpPrecision`), from a sample of its rows, so that the
-contact decisions the rounding cannot make can be counted.
+Data lines are parsed by :mod:`jamanalysis.io._columns` (pyarrow's CSV reader, pandas for
+text it refuses); the digits the numbers were written with are read by
+:mod:`jamanalysis.io.precision`.
 """
 
 from __future__ import annotations
 
-import io
 import os
-import re
-import warnings
 from collections import deque
 from dataclasses import dataclass, field
 from typing import Iterator, Sequence
@@ -38,7 +24,9 @@ import numpy as np
 from ..box import Box
 from ..errors import InputError
 from ..frame import Frame
+from ._columns import _check_finite, _parse_block
 from ._lines import LineSource
+from .precision import DumpPrecision, _frame_precision, _value_error, _written_digits
 
 __all__ = ["DumpReader", "LocalDumpReader", "LocalFrame", "read_frame", "CONTACT_ROLES",
            "DEFAULT_CONTACT_LAYOUT", "LIGGGHTS_CONTACT_LAYOUT", "FrameSelector", "DumpPrecision"]
@@ -217,205 +205,7 @@ def _read_bounds(src: LineSource, words: list[str]) -> tuple[Box, int, np.ndarra
     return Box.from_lammps_bounding(b, boundary=tuple(flags)), digits, e[:, 0] + e[:, 1]
 
 
-# --------------------------------------------------------------------------- precision
-
-_NUMBER = re.compile(rb"[-+]?(\d*)(?:\.(\d*))?(?:[eE]([-+]?\d+))?")
-
-
-def _written_digits(tokens) -> tuple[int | None, int | None]:
-    """(significant digits, decimal exponent of the finest last digit) over number tokens
-    as written; (None, None) when none says (only zeros, nan, inf)."""
-    best = None
-    finest = None
-    for tok in tokens:
-        m = _NUMBER.fullmatch(tok)
-        if m is None:
-            continue
-        ip, fp, ex = m.group(1), m.group(2) or b"", m.group(3)
-        digits = (ip + fp).lstrip(b"0")
-        if not digits:
-            continue  # zero: exact however it was written
-        last = -len(fp) + (int(ex) if ex else 0)
-        best = len(digits) if best is None else max(best, len(digits))
-        finest = last if finest is None else min(finest, last)
-    return best, finest
-
-
-def _value_error(x, digits: int | None, finest: int | None) -> np.ndarray:
-    """Bound on |written − exact| of values written with ``digits`` significant digits,
-    none finer than 10**finest: half a unit of the last digit, 0.5·10**max(E − D + 1, F)
-    with E the value's decimal exponent. Right for %.Dg and %.De formats (D digits
-    wherever the point is) and for %.Pf ones (a fixed last place) alike."""
-    x = np.abs(np.asarray(x, dtype=np.float64))
-    if digits is None:
-        return np.zeros_like(x)
-    with np.errstate(divide="ignore"):
-        e = np.floor(np.log10(x))
-    place = e - digits + 1
-    if finest is not None:
-        place = np.maximum(place, finest)
-    out = 0.5 * 10.0 ** place * (1 + 1e-9)  # (the exponent may be one low at a power of ten)
-    out[x == 0] = 0.0 if finest is None else 0.5 * 10.0 ** finest
-    return out
-
-
-#: float64 arithmetic on the separations (a few ulp of the coordinates and cell), counted
-#: in every band
-_ARITH_ULPS = 32 * np.finfo(np.float64).eps
-
-
-@dataclass(frozen=True)
-class DumpPrecision:
-    """How finely a frame's numbers were written, and what that leaves undecided.
-
-    A dump written with ``%g`` (LAMMPS's and LIGGGHTS's default: 6 significant digits)
-    places each coordinate only within half a unit of its last digit. A pair whose centre
-    distance lies that close to R_i + R_j may touch or not: :meth:`pair_band` bounds the
-    error of |r_ij| − (R_i + R_j) for a pair, from the digits of the coordinates, of the
-    radii (the same float format) and of the box bounds (for pairs through a periodic image).
-
-    Attributes
-    ----------
-    digits
-        Significant digits of the coordinates, the longest mantissa in a sample of rows
-        (start, middle and end of the frame); None when the sample has no non-zero number.
-    finest
-        Decimal exponent of the finest last digit in the sample (a fixed ``%.Pf`` format's
-        −P); None as for ``digits``.
-    box_digits
-        Significant digits of the box bounds (17 from LAMMPS, 6 from LIGGGHTS).
-    cell_error
-        (3,) bound on the error of each cell vector a, b, c that the bounds' rounding makes.
-    scaled
-        Whether the coordinates were written scaled (``xs``, ``xsu``): their error then
-        scales with the cell.
-    radius_column
-        ``"radius"``, ``"diameter"`` or None (a radius given, exact).
-    """
-
-    digits: int | None
-    finest: int | None
-    box_digits: int
-    cell_error: np.ndarray
-    scaled: bool = False
-    radius_column: str | None = "radius"
-
-    def _coordinate_error(self, x: np.ndarray) -> np.ndarray:
-        return _value_error(x, self.digits, self.finest)
-
-    def _radius_error(self, r: np.ndarray) -> np.ndarray:
-        if self.radius_column == "radius":
-            return self._coordinate_error(r)
-        if self.radius_column == "diameter":
-            return 0.5 * self._coordinate_error(2.0 * np.asarray(r))
-        return np.zeros_like(np.asarray(r, dtype=np.float64))
-
-    def pair_band(self, box: Box, xi: np.ndarray, xj: np.ndarray, ri: np.ndarray, rj: np.ndarray,
-                  rij: np.ndarray) -> np.ndarray:
-        """(M,) bound on the error of |r_ij| − (R_i + R_j) of pairs (positions ``xi``, ``xj``,
-        radii ``ri``, ``rj``, minimum-image separation ``rij``) that the rounding of the
-        written numbers makes. A pair with | |r_ij| − (R_i + R_j) | within it may touch in
-        the exact numbers while it does not in the written ones, or the other way round."""
-        h = box.h
-        hinv = np.linalg.inv(h)
-        if self.scaled:
-            si, sj = xi @ hinv.T, xj @ hinv.T
-            es = self._coordinate_error(si) + self._coordinate_error(sj)
-            dx = np.abs(h)[None] @ es[..., None]
-            pos = np.sqrt(np.einsum("ij,ij->i", dx[..., 0], dx[..., 0]))
-            through = np.abs(rij @ hinv.T)  # r = h u: the cell's error enters as |u|
-        else:
-            ex = self._coordinate_error(xi) + self._coordinate_error(xj)
-            pos = np.sqrt(np.einsum("ij,ij->i", ex, ex))
-            through = np.abs(np.rint((xi - xj - rij) @ hinv.T))  # the image: r = x_i − x_j − h k
-        cell = through @ self.cell_error
-        rad = self._radius_error(ri) + self._radius_error(rj)
-        scale = np.abs(xi).max(axis=1) + np.abs(xj).max(axis=1) + through @ box.lengths
-        return (pos + cell + rad + _ARITH_ULPS * scale) * (1 + 1e-6)
-
-    def max_band(self, box: Box, positions: np.ndarray, radii: np.ndarray, cutoff: float) -> float:
-        """An upper bound of :meth:`pair_band` over the pairs closer than ``cutoff``."""
-        if positions.shape[0] == 0:
-            return 0.0
-        lo, hi = positions.min(axis=0), positions.max(axis=0)
-        big = np.maximum(np.abs(lo), np.abs(hi))
-        # image index of a pair: |k_d| <= the spread of the fractional coordinates + 1, the
-        # spread bounded from the positions' bounding box (s = h^-1 (x - origin) is linear)
-        hinv = np.linalg.inv(box.h)
-        spread = np.abs(hinv) @ (hi - lo)
-        kmax = np.ceil(spread + 1.0)
-        s = np.abs(hinv) @ (big + np.abs(box.origin))  # bound of |s|
-        if self.scaled:
-            es = 2 * self._coordinate_error(np.maximum(s, 1.0))
-            pos = float(np.linalg.norm(np.abs(box.h) @ es))
-            kmax = np.minimum(kmax, cutoff / box.perpendicular_widths + 1.0)
-        else:
-            pos = float(np.linalg.norm(2 * self._coordinate_error(big)))
-        rad = 2 * float(self._radius_error(np.array([np.max(radii)]))[0])
-        scale = 2 * float(big.max()) + float(kmax @ box.lengths)
-        return (pos + float(kmax @ self.cell_error) + rad + _ARITH_ULPS * scale) * (1 + 1e-6)
-
-    def record(self, ambiguous: int | None) -> dict:
-        """The record's ``precision`` field."""
-        return {"digits": self.digits, "box_digits": self.box_digits, "ambiguous_pairs": ambiguous}
-
-
-def _sample_rows(data, width: int = 1 << 13) -> list[bytes]:
-    """Whole lines from three windows of the frame's text: its start, middle and end."""
-    size = len(data)
-    lines = []
-    for start in sorted({0, max(0, size // 2 - width // 2), max(0, size - width)}):
-        chunk = bytes(data[start:start + width])
-        parts = chunk.split(b"\n")
-        if start > 0:
-            parts = parts[1:]  # the window starts inside a line
-        if start + width < size:
-            parts = parts[:-1]  # and ends inside one
-        lines.extend(parts)
-    return lines
-
-
-def _frame_precision(data, header: _Header, columns: Sequence[str], scaled: bool,
-                     radius_column: str | None) -> DumpPrecision:
-    """The precision of a frame's coordinates (columns ``columns``) from a sample of rows."""
-    idx = [header.columns.index(c) for c in columns]
-    ncol = len(header.columns)
-    tokens = []
-    for line in _sample_rows(data):
-        words = line.split()
-        if len(words) == ncol:
-            tokens.extend(words[k] for k in idx)
-    digits, finest = _written_digits(tokens)
-    return DumpPrecision(digits, finest, header.box_digits, header.cell_error, scaled, radius_column)
-
-
 # --------------------------------------------------------------------------- parsing
-
-#: Whether pyarrow's CSV reader may use threads: None (default) decides by the load of the
-#: machine (:func:`_arrow_threads`); worker processes that each parse a frame set False
-#: (the processes are the parallelism).
-ARROW_THREADS: bool | None = None
-_IDLE_CORES: bool | None = None
-
-
-def _arrow_threads() -> bool:
-    """Threads only where a core is idle: on the loaded 2-core machine (load average 3.4)
-    the 16-column benchmark frame parsed in 0.31-0.48 s on one thread against 0.45-1.07 s
-    with pyarrow's pool, whose threads wait for cores other processes hold."""
-    global _IDLE_CORES
-    if ARROW_THREADS is not None:
-        return ARROW_THREADS
-    if _IDLE_CORES is None:
-        try:
-            cores = len(os.sched_getaffinity(0))
-        except (AttributeError, OSError):
-            cores = os.cpu_count() or 1
-        try:
-            busy = os.getloadavg()[0]
-        except (AttributeError, OSError):
-            busy = 0.0
-        _IDLE_CORES = cores > 1 and busy < cores - 1.0
-    return _IDLE_CORES
 
 
 def _frame_text(src: LineSource, header: _Header, where: str):
@@ -431,120 +221,6 @@ def _frame_text(src: LineSource, header: _Header, where: str):
     if got != header.n:
         raise InputError(path, f"file ends inside a frame: expected {header.n} data lines, found {got}", where)
     return data
-
-
-def _parse_block(path: str, header: _Header, usecols: Sequence[str], int_cols: set[str], where: str,
-                 data) -> dict[str, np.ndarray]:
-    """Parse the frame's data lines ``data``: the columns ``usecols`` as int64 (those in
-    ``int_cols``) or float64 arrays."""
-    out = _parse_arrow(data, header, usecols, int_cols)
-    if out is None:
-        out = _parse_pandas(path, data, header, usecols, int_cols, where)
-    n = len(next(iter(out.values()))) if out else 0
-    if n != header.n:
-        raise InputError(path, f"expected {header.n} data lines, found {n} (blank lines?)", where)
-    return out
-
-
-def _arrow():
-    try:
-        import pyarrow as pa
-        import pyarrow.csv as pacsv
-    except ImportError:  # pragma: no cover - pyarrow is a dependency; pandas reads alone
-        return None
-    return pa, pacsv
-
-
-def _parse_arrow(data, header: _Header, usecols, int_cols) -> dict[str, np.ndarray] | None:
-    """The columns by pyarrow's CSV reader, or None when it refuses the text (the caller
-    then asks pandas, which reads what it can and words the errors)."""
-    mods = _arrow()
-    if mods is None or len(data) == 0:
-        return None
-    pa, pacsv = mods
-    head = bytes(data[:4096])
-    first = head.split(b"\n", 1)[0].rstrip(b"\r")
-    if not first or first[:1].isspace() or b"  " in first.rstrip(b" ") or b"\t" in first:
-        return None  # not single-space separated: pandas' whitespace parsing
-    names = list(header.columns)
-    include = list(usecols)
-    types = {c: pa.int64() if c in int_cols else pa.float64() for c in usecols}
-    if first.endswith(b" "):
-        # LAMMPS's local dumps end each line with a space: an empty last field, which must
-        # stay empty (converted to the null type, it rejects a row with one field too many)
-        names.append("\0trailing")
-        include.append("\0trailing")
-        types["\0trailing"] = pa.null()
-    try:
-        # The system allocator, not pyarrow's default (mimalloc), which on this 2-core VM
-        # mapped and zeroed fresh pages over and over: reading the wide benchmark frame and
-        # its contact dump took 0.96-1.83 s of system time against 0.15-0.48 s (same run).
-        table = pacsv.read_csv(
-            pa.BufferReader(pa.py_buffer(data)), memory_pool=pa.system_memory_pool(),
-            read_options=pacsv.ReadOptions(column_names=names, use_threads=_arrow_threads()),
-            parse_options=pacsv.ParseOptions(delimiter=" ", quote_char=False, double_quote=False,
-                                             escape_char=False, ignore_empty_lines=True),
-            convert_options=pacsv.ConvertOptions(column_types=types, include_columns=include,
-                                                 null_values=[""], strings_can_be_null=False,
-                                                 quoted_strings_can_be_null=False, check_utf8=False))
-    except (pa.ArrowInvalid, pa.ArrowNotImplementedError, pa.ArrowTypeError, ValueError):
-        return None
-    out = {}
-    for c in usecols:
-        col = table.column(c)
-        dtype = np.int64 if c in int_cols else np.float64
-        a = np.empty(table.num_rows, dtype=dtype)
-        k = 0
-        for chunk in col.chunks:
-            if chunk.null_count:
-                return None
-            m = len(chunk)
-            # the values buffer itself (ChunkedArray.to_numpy would import pandas: 0.4 s)
-            a[k:k + m] = np.frombuffer(chunk.buffers()[1], dtype=dtype, count=chunk.offset + m)[chunk.offset:]
-            k += m
-        out[c] = a
-    return out
-
-
-def _parse_pandas(path, data, header: _Header, usecols, int_cols, where) -> dict[str, np.ndarray]:
-    """The columns by pandas' C parser (whitespace separators), every column parsed so that
-    a row with more fields than the header names is rejected."""
-    import pandas as pd  # only for text pyarrow refuses
-
-    dtype = {c: (np.int64 if c in int_cols else np.float64) for c in usecols}
-    try:
-        with warnings.catch_warnings():
-            warnings.simplefilter("error")
-            # All columns are parsed (no usecols): only then does the C parser reject a line
-            # with more fields than the header names.
-            df = pd.read_csv(io.BytesIO(data), sep=r"\s+", header=None, names=header.columns,
-                             dtype=dtype, index_col=False, engine="c")
-    except pd.errors.EmptyDataError:
-        return {c: np.zeros(0, dtype=dtype[c]) for c in usecols}
-    except pd.errors.ParserWarning:
-        raise InputError(path, f"data lines have more fields than the {len(header.columns)} named columns", where) from None
-    except pd.errors.ParserError as e:
-        m = re.search(r"Expected (\d+) fields in line (\d+), saw (\d+)", str(e))
-        if m:
-            line = header.line + int(m.group(2)) - 1
-            raise InputError(path, f"line has {m.group(3)} fields but the header names {m.group(1)} columns, "
-                             f"i.e. more fields than named columns", f"line {line}") from None
-        raise InputError(path, f"malformed data ({str(e).strip()[:80]})", where) from None
-    except (ValueError, OverflowError, TypeError, Warning) as e:
-        msg = str(e).strip().splitlines()[-1] if str(e).strip() else type(e).__name__
-        if "int64" in msg or "integer" in msg.lower() or "safely" in msg or "cast" in msg:
-            msg = "an integer column (id, type or image flag) holds a non-integer value"
-        raise InputError(path, f"malformed data ({msg[:80]})", where) from None
-    return {c: df[c].to_numpy(dtype=dtype[c]) for c in usecols}
-
-
-def _check_finite(path, cols: dict[str, np.ndarray], names, where):
-    for c in names:
-        a = cols[c]
-        if a.dtype.kind == "f" and not np.all(np.isfinite(a)):
-            k = int(np.flatnonzero(~np.isfinite(a))[0])
-            what = "missing value" if np.isnan(a[k]) else "infinite value"
-            raise InputError(path, f"{what} in column '{c}' (data line {k + 1} of the frame; truncated line?)", where)
 
 
 class _FrameFile:
@@ -668,7 +344,8 @@ class DumpReader(_FrameFile):
     fields
         The optional per-atom fields to read when the dump has them, names of
         :data:`OPTIONAL_FIELDS` (``type``, ``mass``, ``v``, ``omega``, ``img``); default all.
-        Columns not asked for are not converted (only checked to be there in every row).
+        Columns not asked for are not parsed as numbers (only checked to be there, not
+        empty, in every row).
     allow_empty
         Whether a frame with no atoms (LAMMPS writes one before a pour has inserted any) is
         read as a frame of 0 particles; by default it is an :class:`InputError`.

@@ -181,3 +181,15 @@ def test_progress_lines_only_for_long_runs():
     p.last -= 11.0
     p(4, 400, None)
     assert s.getvalue().splitlines()[-1] == "jamanalyze: 4 frame(s) analysed (timestep 400, 3 s)"
+
+
+def test_notes_that_differ_in_numbers_are_printed_once(capsys):
+    from jamanalysis.cli.main import _print_notes
+
+    recs = [{"timestep": t, "rattler_cascade": False,
+             "notes": [f"timestep {t}: the frame has no particles", "set mu"]} for t in (0, 10, 20)]
+    _print_notes(recs, [None] * 3)
+    err = capsys.readouterr().err.splitlines()
+    assert err == ["jamanalyze: note: timestep 0: the frame has no particles", "jamanalyze: note: set mu",
+                   "jamanalyze: note: 2 more frame(s) had the note 'timestep 0: the frame has no particles' "
+                   "with other numbers"]

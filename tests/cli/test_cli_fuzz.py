@@ -67,13 +67,9 @@ DAMAGES = {
 }
 
 
-#: a row short of columns the analysis does not read (omegay omegaz) is accepted by the
-#: atom dump reader; tests/data/fuzz/atoms-short-row.dump
-SHORT_ROW = pytest.mark.xfail(strict=True, reason="the atom dump reader accepts a row short of unread columns")
-
-
-@pytest.mark.parametrize("damage", [pytest.param(d, marks=SHORT_ROW) if d == "missing-column" else d
-                                    for d in sorted(DAMAGES)])
+# ("missing-column": a row short of columns the analysis does not read, omegay omegaz, once
+# accepted by the atom dump reader; tests/data/fuzz/atoms-short-row.dump)
+@pytest.mark.parametrize("damage", sorted(DAMAGES))
 def test_a_damaged_atom_dump_is_one_error_line(damage):
     path = Path(f"{damage}.dump" + (".gz" if "gzip" in damage else ""))
     path.write_bytes(DAMAGES[damage])

@@ -9,7 +9,8 @@ import pytest
 
 from dumpgen import atom_frame_text, write
 from jamanalysis.errors import InputError
-from jamanalysis.io.dump import DumpReader, _value_error, _written_digits
+from jamanalysis.io.dump import DumpReader
+from jamanalysis.io.precision import _value_error, _written_digits
 
 RNG = np.random.default_rng(7)
 # coordinates of many magnitudes, both signs, as dumps have them

@@ -311,7 +311,6 @@ def test_fuzzed_inputs_parse_or_raise_input_error_at_length(kind, tmp):
     case()
 
 
-@pytest.mark.xfail(strict=True, reason="a row short of columns not read is accepted")
 def test_a_row_short_of_unread_columns_is_refused():
     """Found by the command-line cases: a data row without its last two columns (omegay,
     omegaz) is read as a frame when those columns are not asked for (``fields=()``, as
