@@ -81,10 +81,10 @@ def _counts(runs, out: Path) -> tuple[dict, list[dict]]:
     for r in runs:
         rd = RunDir(out / "runs" / r.name)
         st = rd.status()
-        status[r.name] = "complete" if st == "complete" else ("failed" if st == "failed" or rd.log_path.is_file()
-                                                             else "pending")
-    c = {"runs": len(runs), "complete": sum(v == "complete" for v in status.values()),
-         "failed": sum(v == "failed" for v in status.values()), "pending": sum(v == "pending" for v in status.values())}
+        status[r.name] = (st if st in ("complete", "failed", "running")
+                          else "interrupted" if st == "partial" or rd.log_path.is_file() else "pending")
+    c = {"runs": len(runs), **{k: sum(v == k for v in status.values())
+                               for k in ("complete", "failed", "running", "interrupted", "pending")}}
     return c, status
 
 

@@ -41,7 +41,10 @@ def render_paper_html(data: dict) -> str:
     h.append(f'<p>{counts["complete"]} of {counts["runs"]} runs complete, {counts["jammed"]} of them met the '
              f'jammed criterion'
              + (f'; <span class="warn">{counts["failed"]} failed</span>' if counts["failed"] else "")
-             + (f'; {counts["pending"]} not run yet (rerun the command to continue)' if counts["pending"] else "")
+             + (f'; {counts.get("running", 0)} running' if counts.get("running") else "")
+             + (f'; {counts.get("interrupted", 0)} interrupted' if counts.get("interrupted") else "")
+             + (f'; {counts["pending"]} not run yet' if counts["pending"] else "")
+             + (" (rerun the command to continue)" if counts["pending"] or counts.get("interrupted") else "")
              + ".</p>")
     for w in data.get("warnings", []):
         h.append(f'<p class="warn">{_e(w)}</p>')
