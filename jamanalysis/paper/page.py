@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from jamanalysis.report.html import _CHECK_SCRIPT, _CSS, _e, _table
+from jamanalysis.report.html import _CHECK_SCRIPT, _CSS, _e, _table, figures_html
 
 __all__ = ["render_paper_html", "claim_reason"]
 
@@ -68,18 +68,7 @@ def render_paper_html(data: dict) -> str:
     tally = {v: sum(1 for c in data["claims"] if c["verdict"] == v) for v in ("holds", "fails", "inconclusive")}
     h.append(f'<p class="note">{tally["holds"]} hold, {tally["fails"]} fail, {tally["inconclusive"]} inconclusive.</p>')
     h.append("<h2>Figures</h2>")
-    for f in data["figures"]:
-        png = next((x for x in f["files"] if x.endswith(".png")), None)
-        svg = next((x for x in f["files"] if x.endswith(".svg")), None)
-        if png is None:
-            continue
-        h.append(f'<figure id="fig-{_e(f["name"])}"><a href="{_e(svg or png)}"><img src="{_e(png)}" '
-                 f'alt="{_e(f["name"])}"></a><figcaption>{_e(f["caption"])}'
-                 + (f' (<a href="{_e(svg)}">SVG</a>)' if svg else "") + "</figcaption></figure>")
-    if data["skipped_figures"]:
-        h.append('<p class="note">Figures not drawn:</p><ul class="note">')
-        h.extend(f"<li><b>{_e(s['name'])}</b>: {_e(s['reason'])}</li>" for s in data["skipped_figures"])
-        h.append("</ul>")
+    h.extend(figures_html(data["figures"], data["skipped_figures"], named=False))
     h.append("<h2>Runs by figure</h2>")
     h.append(_table(data["blocks"], ["block", "runs", "complete", "jammed"], ["block", "runs", "complete", "jammed"],
                     left=("block",)))

@@ -72,6 +72,25 @@ def _table(rows: list[dict], columns, headers=None, left=("label", "name", "run"
     return "".join(out)
 
 
+def figures_html(figures: list[dict], skipped: list[dict], *, named: bool = True) -> list[str]:
+    """The ``<figure>`` elements of drawn figures (PNG shown, SVG linked; ``named``: the
+    caption starts with the figure's name) and the list of figures not drawn."""
+    h = []
+    for f in figures:
+        png = next((x for x in f["files"] if x.endswith(".png")), None)
+        svg = next((x for x in f["files"] if x.endswith(".svg")), None)
+        if png is None:
+            continue
+        h.append(f'<figure id="fig-{_e(f["name"])}"><a href="{_e(svg or png)}"><img src="{_e(png)}" '
+                 f'alt="{_e(f["name"])}"></a><figcaption>' + (f'<b>{_e(f["name"])}</b>: ' if named else "")
+                 + _e(f["caption"]) + (f' (<a href="{_e(svg)}">SVG</a>)' if svg else "") + "</figcaption></figure>")
+    if skipped:
+        h.append('<p class="note">Figures not drawn:</p><ul class="note">')
+        h.extend(f"<li><b>{_e(s['name'])}</b>: {_e(s['reason'])}</li>" for s in skipped)
+        h.append("</ul>")
+    return h
+
+
 def render_html(data: dict) -> str:
     """The report page (self-contained: inline CSS and script, relative image links)."""
     h = ['<!DOCTYPE html><html lang="en"><head><meta charset="utf-8">',
@@ -88,18 +107,7 @@ def render_html(data: dict) -> str:
         h.extend(f'<li class="warn">{_e(w)}</li>' for w in data["warnings"])
         h.append("</ul>")
     h.append("<h2>Figures</h2>")
-    for f in data["figures"]:
-        png = next((x for x in f["files"] if x.endswith(".png")), None)
-        svg = next((x for x in f["files"] if x.endswith(".svg")), None)
-        if png is None:
-            continue
-        h.append(f'<figure id="fig-{_e(f["name"])}"><a href="{_e(svg or png)}"><img src="{_e(png)}" '
-                 f'alt="{_e(f["name"])}"></a><figcaption><b>{_e(f["name"])}</b>: {_e(f["caption"])}'
-                 + (f' (<a href="{_e(svg)}">SVG</a>)' if svg else "") + "</figcaption></figure>")
-    if data["skipped_figures"]:
-        h.append('<p class="note">Figures not drawn:</p><ul class="note">')
-        h.extend(f"<li><b>{_e(s['name'])}</b>: {_e(s['reason'])}</li>" for s in data["skipped_figures"])
-        h.append("</ul>")
+    h.extend(figures_html(data["figures"], data["skipped_figures"]))
     h.append("<h2>Packings</h2>")
     cols = [c for c in PACKING_COLUMNS if c not in ("source", "warnings")]
     h.append(_table(data["packings"], cols))
