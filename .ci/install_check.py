@@ -34,7 +34,7 @@ def check(cond, msg):
 
 
 assert Path.cwd().resolve() != REPO and REPO not in Path.cwd().resolve().parents
-for name in ("jamanalysis", "jamanalysis.io", "jamanalysis.backends", "jamanalysis.backends.base",
+for name in ("jamanalysis", "jamanalysis._native", "jamanalysis.io", "jamanalysis.backends", "jamanalysis.backends.base",
              "jamanalysis.backends.lammps", "jamanalysis.backends.liggghts",
              "jamanalysis.backends.reference.backend", "jamanalysis.runs.runner", "jamanalysis.runs.sweep",
              "jamanalysis.report", "jamanalysis.cli"):

@@ -65,8 +65,30 @@ def _peel(n: int, i: np.ndarray, j: np.ndarray, min_contacts: int,
     ones, all at once, recount, repeat: until nothing changes or after ``max_rounds``
     rounds (``None``: no limit). Returns the rattler mask and the rounds that removed
     something."""
-    rattler = np.zeros(n, dtype=bool)
     ii, jj = np.asarray(i), np.asarray(j)
+    if n and ii.size:
+        native = _native()
+        if native is not None:  # the same rounds, in one pass over an adjacency list
+            keep = np.empty(n, dtype=np.uint8)
+            rounds = native.peel(n, np.ascontiguousarray(ii, dtype=np.int64),
+                                 np.ascontiguousarray(jj, dtype=np.int64), int(min_contacts),
+                                 -1 if max_rounds is None else int(max_rounds), keep)
+            return keep == 0, rounds
+    return _peel_numpy(n, ii, jj, min_contacts, max_rounds)
+
+
+def _native():
+    try:
+        from . import _native as mod
+    except ImportError:  # installed without the compiled kernels
+        return None
+    return mod
+
+
+def _peel_numpy(n: int, ii: np.ndarray, jj: np.ndarray, min_contacts: int,
+                max_rounds: int | None) -> tuple[np.ndarray, int]:
+    """:func:`_peel` vectorised with numpy (the path without compiled kernels)."""
+    rattler = np.zeros(n, dtype=bool)
     z = np.bincount(ii, minlength=n) + np.bincount(jj, minlength=n)
     rounds = 0
     while max_rounds is None or rounds < max_rounds:

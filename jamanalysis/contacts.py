@@ -181,7 +181,8 @@ def _ambiguous(frame: Frame, i, j, rij, d, rs, precision: DumpPrecision, band_ma
     return int(np.count_nonzero(np.abs(d[near] - rs[near]) <= band))
 
 
-def contacts_from_positions(frame: Frame, *, precision: DumpPrecision | None = None) -> Contacts:
+def contacts_from_positions(frame: Frame, *, precision: DumpPrecision | None = None,
+                            search: str = "auto") -> Contacts:
     """All touching pairs (|r_ij| < R_i + R_j) of a frame, minimum image along periodic
     dimensions.
 
@@ -189,7 +190,10 @@ def contacts_from_positions(frame: Frame, *, precision: DumpPrecision | None = N
     cannot decide are counted too (:attr:`Contacts.precision`): the search then reaches
     the largest rounding band beyond contact.
 
-    Neighbour search: positions are wrapped, periodic images within the largest contact
+    Neighbour search (``search="auto"``): cell lists in fractional coordinates, compiled
+    (:func:`_cell_list_touching`), wherever the compiled kernels were built and the cell
+    holds at least three search cells along each periodic dimension; otherwise
+    (``search="kdtree"`` forces it) positions are wrapped, periodic images within the largest contact
     distance of each face are added as ghosts, and a k-d tree (scipy's ``cKDTree``, which
     handles only orthogonal periodic boxes itself) finds candidate pairs among originals
     and ghosts; each pair is kept once, with the separation computed in float64. In a cell
@@ -215,6 +219,10 @@ def contacts_from_positions(frame: Frame, *, precision: DumpPrecision | None = N
     over = s[:, per] >= 1.0  # guard rounding up to 1.0
     s[:, per] = np.where(over, 0.0, s[:, per])
     wrap += over
+    if not thin and search != "kdtree":
+        c = _cell_list_touching(frame, s, wrap, cutoff, precision, band_max)
+        if c is not None:
+            return c
     margin = np.where(per, cutoff / widths, 0.0)
     src, shift = ghost_images(s, per, margin)
     g_src, g_shift = src[n:], shift[n:]
@@ -250,6 +258,85 @@ def contacts_from_positions(frame: Frame, *, precision: DumpPrecision | None = N
     del pairs, a, b, sb, keep, ghost
     c = _touching(frame, i, j, precision=precision, band_max=band_max)
     c.extra_images = 0  # two images of a particle are at least 2 cutoffs apart: one can touch
+    return c
+
+
+def _native():
+    """The compiled kernels (jamanalysis._native), or None where the package was installed
+    without them (no C compiler)."""
+    try:
+        from . import _native as mod
+    except ImportError:
+        return None
+    return mod
+
+
+def _cells(box: Box, s: np.ndarray, cutoff: float, n: int):
+    """Search cells per dimension (each at least ``cutoff`` wide across), the fractional
+    range they cover, or None when a periodic dimension holds fewer than three."""
+    widths = box.perpendicular_widths
+    per = box.periodic
+    lo = np.zeros(3)
+    span = np.ones(3)
+    for d in range(3):
+        if not per[d]:  # the particles' own extent; unwrapped
+            lo[d] = float(s[:, d].min())
+            span[d] = max(float(s[:, d].max()) - lo[d], 1e-300)
+    extent = span * widths
+    nc = np.maximum(np.floor(extent / cutoff), 1.0)
+    if np.any(nc[per] < 3):
+        return None
+    # no more cells than ~2 per particle: larger cells are still correct, only slower
+    over = float(np.prod(nc)) / max(2.0 * n, 27.0)
+    if over > 1.0:
+        nc = np.maximum(np.floor(nc / over ** (1.0 / 3.0)), np.where(per, 3.0, 1.0))
+    return nc.astype(np.int64), lo, span
+
+
+def _cell_list_touching(frame: Frame, s: np.ndarray, wrap: np.ndarray, cutoff: float,
+                        precision: DumpPrecision | None, band_max: float) -> Contacts | None:
+    """Contacts by the compiled cell-list search (each pair once, i < j, through the image
+    the cells found it, which is the minimum image in a cell at least three search cells
+    across). The separations are r_i − r_j − h k from the positions as read, k the integer
+    image counts, as :meth:`Box.minimum_image` computes them. None when the kernels are
+    missing or the cell too thin for them."""
+    mod = _native()
+    if mod is None:
+        return None
+    n = frame.n
+    box = frame.box
+    cells = _cells(box, s, cutoff, n)
+    if cells is None:
+        return None
+    nc, lo, span = cells
+    pos = np.ascontiguousarray(frame.positions, dtype=np.float64)
+    radii = np.ascontiguousarray(frame.radii, dtype=np.float64)
+    w = np.zeros((n, 3))
+    w[:, box.periodic] = wrap
+    args = (pos, np.ascontiguousarray(s), w, radii, np.ascontiguousarray(box.h),
+            box.periodic.astype(np.int32), nc, lo, span, float(band_max))
+    cap = 4 * n + 1024
+    while True:
+        i = np.empty(cap, dtype=np.int64)
+        j = np.empty(cap, dtype=np.int64)
+        d = np.empty((cap, 3))
+        found = mod.pairs(*args, i, j, d)
+        if found <= cap:
+            break
+        cap = found
+    if found == 0:
+        return _empty(precision)
+    i, j, d = i[:found], j[:found], d[:found]
+    rs = radii[i] + radii[j]
+    d2 = np.einsum("ij,ij->i", d, d)
+    touch = d2 < rs * rs
+    rec = None
+    if precision is not None:
+        rec = precision.record(_ambiguous(frame, i, j, d, np.sqrt(d2), rs, precision, band_max))
+    if not touch.all():
+        i, j, d = i[touch], j[touch], d[touch]
+    c = Contacts(i, j, d, precision=rec)
+    c.extra_images = 0  # two images of a particle are at least 3 cutoffs apart: one can touch
     return c
 
 

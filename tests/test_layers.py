@@ -56,6 +56,12 @@ def source_modules() -> dict[str, Path]:
             if parts[-1] == "__init__":
                 parts = parts[:-1]
             out[".".join([pkg, *parts])] = path
+        # compiled extension modules, by their C source (they import no package module)
+        for path in sorted(folder.rglob("*.c")):
+            parts = list(path.relative_to(folder).with_suffix("").parts)
+            if parts and parts[0] == "backends" and pkg == "jamanalysis":
+                continue
+            out[".".join([pkg, *parts])] = path
     return out
 
 
@@ -69,6 +75,8 @@ def _resolve(module: str, is_package: bool, level: int, name: str | None) -> str
 
 def imports_of(module: str, path: Path, known: set[str]) -> set[str]:
     """The package modules ``module`` (source ``path``) imports, every way it can."""
+    if path.suffix == ".c":
+        return set()
     tree = ast.parse(path.read_text(), filename=str(path))
     is_package = path.name == "__init__.py"
     found: set[str] = set()

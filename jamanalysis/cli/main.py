@@ -317,7 +317,11 @@ def _register_optional(sub) -> None:
         mod.register(sub)
 
 
-def build_parser() -> argparse.ArgumentParser:
+def build_parser(command: str | None = None) -> argparse.ArgumentParser:
+    """The command-line parser; with ``command`` one of this module's own commands
+    (``analyze``, ``demo``), the parser of that command only: the other commands' modules
+    are not imported (0.13 s of a one-frame analysis), and such a parser reads the same
+    arguments as the whole one."""
     p = _Parser(prog=PROG, description="Analysis of frictional granular packings from LAMMPS-format dumps.")
     p.add_argument("--version", action="version", version=f"%(prog)s {__version__}")
     sub = p.add_subparsers(dest="command", parser_class=_Parser, metavar="COMMAND")
@@ -359,7 +363,8 @@ def build_parser() -> argparse.ArgumentParser:
     a.set_defaults(func=cmd_analyze)
 
     # further commands register themselves here (one line each)
-    _register_optional(sub)
+    if command not in OWN_COMMANDS:
+        _register_optional(sub)
 
     d = sub.add_parser("demo", help="run a small protocol study on LAMMPS and write its report")
     d.add_argument("--out", default="demo-report", help="report directory (default demo-report)")
@@ -367,6 +372,9 @@ def build_parser() -> argparse.ArgumentParser:
     d.set_defaults(func=cmd_demo)
     return p
 
+
+#: The commands :func:`build_parser` defines itself.
+OWN_COMMANDS = ("analyze", "demo")
 
 #: Parameters whose option is not ``--`` + the name with ``_`` → ``-``.
 FLAGS = {"pressure_target": "--pressure"}
@@ -386,7 +394,8 @@ def flag_message(e: ParameterError) -> str:
 def main(argv=None) -> int:
     tune_allocator()
     try:
-        args = build_parser().parse_args(argv)
+        words = list(sys.argv[1:] if argv is None else argv)
+        args = build_parser(words[0] if words and words[0] in OWN_COMMANDS else None).parse_args(argv)
         args.argv = list(sys.argv[1:] if argv is None else argv)  # recorded by commands that log their call
         return args.func(args)
     except ParameterError as e:

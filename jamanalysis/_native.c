@@ -1,0 +1,289 @@
+/* Compiled kernels of the analysis core: the contact search of a frame (cell lists in a
+ * periodic, possibly triclinic cell) and the iterated removal of under-coordinated particles.
+ *
+ * Why compiled code and not a library: scipy's k-d tree (cKDTree) handles only orthogonal
+ * periodic boxes, so a triclinic cell needs ghost images built in Python, and importing
+ * scipy.spatial costs more (0.45 s) than the whole search below; numba would compile or
+ * load a cached kernel at every start (0.4 s import + 0.5 s load). A command that analyses
+ * one frame pays start-up once, so these kernels are plain C, built with the package and
+ * called through the buffer protocol (no numpy headers needed). jamanalysis.contacts keeps
+ * the k-d tree path for installs without a compiler and for cells thinner than three
+ * search cells; the tests compare the two.
+ */
+#define PY_SSIZE_T_CLEAN
+#include <Python.h>
+#include <math.h>
+#include <stdint.h>
+#include <stdlib.h>
+#include <string.h>
+
+static int
+get_buf(PyObject *obj, Py_buffer *view, int writable, Py_ssize_t need, const char *name)
+{
+    int flags = PyBUF_C_CONTIGUOUS | (writable ? PyBUF_WRITABLE : 0);
+    if (PyObject_GetBuffer(obj, view, flags) < 0)
+        return -1;
+    if (view->len < need) {
+        PyErr_Format(PyExc_ValueError, "%s: buffer of %zd bytes, need %zd", name, view->len, need);
+        PyBuffer_Release(view);
+        return -1;
+    }
+    return 0;
+}
+
+/* pairs(pos, s, wrap, radii, h, per, ncell, lo, span, band, out_i, out_j, out_d) -> count
+ *
+ * pos   (n, 3) float64  positions as read
+ * s     (n, 3) float64  fractional coordinates, wrapped into [0, 1) along periodic dimensions
+ * wrap  (n, 3) float64  integer image counts taken off by the wrap: pos = origin + h (s + wrap)
+ * radii (n,)   float64
+ * h     (3, 3) float64  row-major, columns are the cell edge vectors
+ * per   (3,)   int32    1 for a periodic dimension
+ * ncell (3,)   int64    cells per dimension (>= 3 along periodic ones)
+ * lo, span (3,) float64 the fractional range the cells cover per dimension
+ * band  float           pairs with |d| < R_i + R_j + band are listed
+ * out_i, out_j (cap,) int64, out_d (cap, 3) float64: the pairs, i < j, d = minimum image of
+ *       pos_i - pos_j (the image through which the cells found them)
+ *
+ * Returns the number of pairs found; when it exceeds cap only the first cap were written
+ * (call again with room for all).
+ */
+static PyObject *
+pairs(PyObject *self, PyObject *args)
+{
+    PyObject *o[13];
+    double band;
+    if (!PyArg_ParseTuple(args, "OOOOOOOOOdOOO", &o[0], &o[1], &o[2], &o[3], &o[4], &o[5], &o[6],
+                          &o[7], &o[8], &band, &o[9], &o[10], &o[11]))
+        return NULL;
+    Py_buffer b[12];
+    int nb = 0;
+    PyObject *result = NULL;
+    int64_t *cell = NULL, *start = NULL, *order = NULL;
+    double *sx = NULL;
+
+    Py_buffer *bp = &b[0];
+    if (get_buf(o[0], bp, 0, 0, "pos") < 0) goto done;
+    nb++;
+    Py_ssize_t n = b[0].len / (3 * (Py_ssize_t)sizeof(double));
+    const char *names[12] = {"pos", "s", "wrap", "radii", "h", "per", "ncell", "lo", "span",
+                             "out_i", "out_j", "out_d"};
+    Py_ssize_t need[12] = {0, 24 * n, 24 * n, 8 * n, 72, 12, 24, 24, 24, 0, 0, 0};
+    for (int k = 1; k < 12; k++) {
+        if (get_buf(o[k], &b[k], k >= 9, need[k], names[k]) < 0) goto done;
+        nb++;
+    }
+    const double *pos = b[0].buf, *s = b[1].buf, *wrap = b[2].buf, *rad = b[3].buf, *h = b[4].buf;
+    const int32_t *per = b[5].buf;
+    const int64_t *nc = b[6].buf;
+    const double *lo = b[7].buf, *span = b[8].buf;
+    int64_t *oi = b[9].buf, *oj = b[10].buf;
+    double *od = b[11].buf;
+    Py_ssize_t cap = b[9].len / 8;
+    if (b[10].len / 8 < cap) cap = b[10].len / 8;
+    if (b[11].len / 24 < cap) cap = b[11].len / 24;
+
+    for (int d = 0; d < 3; d++) {
+        if (nc[d] < 1 || (per[d] && nc[d] < 3)) {
+            PyErr_SetString(PyExc_ValueError, "ncell: at least 1 cell, 3 along periodic dimensions");
+            goto done;
+        }
+    }
+    int64_t ntot = nc[0] * nc[1] * nc[2];
+    double rmax = 0.0;
+    cell = malloc(sizeof(int64_t) * (n > 0 ? n : 1));
+    start = calloc(ntot + 1, sizeof(int64_t));
+    order = malloc(sizeof(int64_t) * (n > 0 ? n : 1));
+    sx = malloc(sizeof(double) * 7 * (n > 0 ? n : 1));
+    if (!cell || !start || !order || !sx) {
+        PyErr_NoMemory();
+        goto done;
+    }
+    Py_ssize_t found = 0;
+    Py_BEGIN_ALLOW_THREADS
+    for (Py_ssize_t p = 0; p < n; p++) {
+        int64_t c[3];
+        for (int d = 0; d < 3; d++) {
+            double f = (s[3 * p + d] - lo[d]) / span[d] * (double)nc[d];
+            int64_t k = (int64_t)floor(f);
+            if (k < 0) k = 0;
+            if (k >= nc[d]) k = nc[d] - 1;
+            c[d] = k;
+        }
+        cell[p] = (c[0] * nc[1] + c[1]) * nc[2] + c[2];
+        start[cell[p] + 1]++;
+        if (rad[p] > rmax) rmax = rad[p];
+    }
+    for (int64_t k = 0; k < ntot; k++) start[k + 1] += start[k];
+    {
+        int64_t *fill = malloc(sizeof(int64_t) * (ntot > 0 ? ntot : 1));
+        if (fill) {
+            memcpy(fill, start, sizeof(int64_t) * ntot);
+            for (Py_ssize_t p = 0; p < n; p++) order[fill[cell[p]]++] = p;
+            free(fill);
+        } else {
+            n = -1;  /* reported below */
+        }
+    }
+    /* particles in cell order, each with its unwrapped position relative to its cell's
+     * periodic image (pos - h wrap = origin + h s) and radius, for locality */
+    for (Py_ssize_t q = 0; q < n; q++) {
+        Py_ssize_t p = order[q];
+        for (int d = 0; d < 3; d++) sx[7 * q + d] = pos[3 * p + d];
+        for (int d = 0; d < 3; d++) sx[7 * q + 3 + d] = wrap[3 * p + d];
+        sx[7 * q + 6] = rad[p];
+    }
+    for (int64_t cx = 0; cx < nc[0] && n >= 0; cx++)
+    for (int64_t cy = 0; cy < nc[1]; cy++)
+    for (int64_t cz = 0; cz < nc[2]; cz++) {
+        int64_t c0 = (cx * nc[1] + cy) * nc[2] + cz;
+        /* the 13 forward neighbours and the cell itself: each pair once */
+        for (int off = 13; off < 27; off++) {
+            int dv[3] = {off / 9 - 1, (off / 3) % 3 - 1, off % 3 - 1};
+            int64_t cc[3] = {cx + dv[0], cy + dv[1], cz + dv[2]};
+            double img[3] = {0.0, 0.0, 0.0};
+            int skip = 0;
+            for (int d = 0; d < 3; d++) {
+                if (cc[d] < 0 || cc[d] >= nc[d]) {
+                    if (!per[d]) { skip = 1; break; }
+                    img[d] = cc[d] < 0 ? -1.0 : 1.0;
+                    cc[d] = cc[d] < 0 ? cc[d] + nc[d] : cc[d] - nc[d];
+                }
+            }
+            if (skip) continue;
+            int64_t c1 = (cc[0] * nc[1] + cc[1]) * nc[2] + cc[2];
+            for (int64_t qa = start[c0]; qa < start[c0 + 1]; qa++) {
+                const double *A = sx + 7 * qa;
+                for (int64_t qb = (off == 13 ? qa + 1 : start[c1]); qb < start[c1 + 1]; qb++) {
+                    const double *B = sx + 7 * qb;
+                    /* b's image at s_b + img (fractional): pos_a - pos_b - h k is the
+                     * separation through it, k = wrap_a - wrap_b + img */
+                    double k0 = A[3] - B[3] + img[0], k1 = A[4] - B[4] + img[1], k2 = A[5] - B[5] + img[2];
+                    double dx = A[0] - B[0], dy = A[1] - B[1], dz = A[2] - B[2];
+                    if (k0 != 0.0 || k1 != 0.0 || k2 != 0.0) {
+                        dx -= h[0] * k0 + h[1] * k1 + h[2] * k2;
+                        dy -= h[3] * k0 + h[4] * k1 + h[5] * k2;
+                        dz -= h[6] * k0 + h[7] * k1 + h[8] * k2;
+                    }
+                    double r = A[6] + B[6] + band;
+                    double d2 = dx * dx + dy * dy + dz * dz;
+                    if (d2 < r * r) {
+                        if (found < cap) {
+                            int64_t ia = order[qa], ib = order[qb];
+                            if (ia < ib) {
+                                oi[found] = ia; oj[found] = ib;
+                                od[3 * found] = dx; od[3 * found + 1] = dy; od[3 * found + 2] = dz;
+                            } else {
+                                oi[found] = ib; oj[found] = ia;
+                                od[3 * found] = -dx; od[3 * found + 1] = -dy; od[3 * found + 2] = -dz;
+                            }
+                        }
+                        found++;
+                    }
+                }
+            }
+        }
+    }
+    Py_END_ALLOW_THREADS
+    if (n < 0) {
+        PyErr_NoMemory();
+        goto done;
+    }
+    (void)rmax;
+    result = PyLong_FromSsize_t(found);
+done:
+    for (int k = 0; k < nb; k++) PyBuffer_Release(&b[k]);
+    free(cell);
+    free(start);
+    free(order);
+    free(sx);
+    return result;
+}
+
+/* peel(n, i, j, kmin, max_rounds, keep) -> rounds
+ *
+ * Iterated removal: a particle with fewer than kmin contacts among the particles kept is
+ * removed, and so on until none is left to remove. keep (n,) uint8 is written (1 kept).
+ * Returns the number of removal rounds (a round removes every particle under kmin at its
+ * start, as the vectorised rule does); max_rounds < 0: no limit.
+ */
+static PyObject *
+peel(PyObject *self, PyObject *args)
+{
+    Py_ssize_t n;
+    long kmin, max_rounds;
+    PyObject *oi, *oj, *ok;
+    if (!PyArg_ParseTuple(args, "nOOllO", &n, &oi, &oj, &kmin, &max_rounds, &ok))
+        return NULL;
+    Py_buffer bi, bj, bk;
+    if (get_buf(oi, &bi, 0, 0, "i") < 0) return NULL;
+    if (get_buf(oj, &bj, 0, bi.len, "j") < 0) { PyBuffer_Release(&bi); return NULL; }
+    if (get_buf(ok, &bk, 1, n, "keep") < 0) { PyBuffer_Release(&bi); PyBuffer_Release(&bj); return NULL; }
+    const int64_t *ci = bi.buf, *cj = bj.buf;
+    uint8_t *keep = bk.buf;
+    Py_ssize_t m = bi.len / 8;
+    int64_t *deg = calloc(n > 0 ? n : 1, sizeof(int64_t));
+    int64_t *adj_start = calloc(n + 1, sizeof(int64_t));
+    int64_t *adj = malloc(sizeof(int64_t) * (2 * m > 0 ? 2 * m : 1));
+    int64_t *cur = malloc(sizeof(int64_t) * (n > 0 ? n : 1));
+    int64_t *next = malloc(sizeof(int64_t) * (n > 0 ? n : 1));
+    long rounds = -1;
+    if (!deg || !adj_start || !adj || !cur || !next) {
+        PyErr_NoMemory();
+        goto out;
+    }
+    for (Py_ssize_t c = 0; c < m; c++) {
+        if (ci[c] < 0 || ci[c] >= n || cj[c] < 0 || cj[c] >= n) {
+            PyErr_SetString(PyExc_IndexError, "contact index out of range");
+            goto out;
+        }
+    }
+    Py_BEGIN_ALLOW_THREADS
+    for (Py_ssize_t c = 0; c < m; c++) { adj_start[ci[c] + 1]++; adj_start[cj[c] + 1]++; }
+    for (Py_ssize_t p = 0; p < n; p++) adj_start[p + 1] += adj_start[p];
+    memcpy(deg, adj_start, sizeof(int64_t) * n);  /* fill pointers first */
+    for (Py_ssize_t c = 0; c < m; c++) { adj[deg[ci[c]]++] = cj[c]; adj[deg[cj[c]]++] = ci[c]; }
+    for (Py_ssize_t p = 0; p < n; p++) deg[p] = adj_start[p + 1] - adj_start[p];
+    Py_ssize_t ncur = 0;
+    for (Py_ssize_t p = 0; p < n; p++) {
+        keep[p] = 1;
+        if (deg[p] < kmin) cur[ncur++] = p;
+    }
+    rounds = 0;
+    while (ncur > 0 && (max_rounds < 0 || rounds < max_rounds)) {
+        rounds++;
+        for (Py_ssize_t q = 0; q < ncur; q++) keep[cur[q]] = 0;
+        Py_ssize_t nnext = 0;
+        for (Py_ssize_t q = 0; q < ncur; q++) {
+            int64_t p = cur[q];
+            for (int64_t a = adj_start[p]; a < adj_start[p + 1]; a++) {
+                int64_t o = adj[a];
+                if (!keep[o]) continue;
+                /* a particle crossing under kmin now is removed in the next round */
+                if (deg[o]-- == kmin) next[nnext++] = o;
+            }
+        }
+        int64_t *t = cur; cur = next; next = t;
+        ncur = nnext;
+    }
+    Py_END_ALLOW_THREADS
+out:
+    free(deg); free(adj_start); free(adj); free(cur); free(next);
+    PyBuffer_Release(&bi); PyBuffer_Release(&bj); PyBuffer_Release(&bk);
+    if (rounds < 0) return NULL;
+    return PyLong_FromLong(rounds);
+}
+
+static PyMethodDef methods[] = {
+    {"pairs", pairs, METH_VARARGS, "Pairs within contact distance (+ band), by cell lists."},
+    {"peel", peel, METH_VARARGS, "Iterated removal of particles with fewer than kmin contacts."},
+    {NULL, NULL, 0, NULL},
+};
+
+static struct PyModuleDef module = {PyModuleDef_HEAD_INIT, "_native", NULL, -1, methods};
+
+PyMODINIT_FUNC
+PyInit__native(void)
+{
+    return PyModule_Create(&module);
+}

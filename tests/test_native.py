@@ -1,0 +1,205 @@
+"""The compiled kernels (jamanalysis._native) against the pure-Python paths they replace.
+
+The contact search by cell lists is compared with the k-d tree path and with an O(N^2)
+search over all periodic images written here; the iterated rattler removal with the numpy
+rounds. Without the kernels (an install without a C compiler) these tests skip locally and
+fail in CI, where the package is built with them.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from numpy.testing import assert_array_equal
+
+from jamanalysis import analysis, contacts
+from jamanalysis.box import Box
+from jamanalysis.contacts import contacts_from_positions
+from jamanalysis.frame import Frame
+
+from conftest import missing_engine
+
+
+@pytest.fixture(scope="module")
+def native():
+    mod = contacts._native()
+    if mod is None:
+        missing_engine("the compiled kernels (jamanalysis._native)")
+    return mod
+
+
+def _frame(seed, boundary, n=400, poly=0.3, tilt=0.45):
+    """Random spheres in a random (triclinic) cell wide enough for several search cells."""
+    rng = np.random.default_rng(seed)
+    L = rng.uniform(7.0, 10.0, 3)
+    t = rng.uniform(-tilt, tilt, 3) * L[[0, 0, 1]]
+    lo = rng.uniform(-5, 5, 3)
+    box = Box.from_lammps(lo, lo + L, t, boundary)
+    radii = rng.uniform(0.5 - poly / 2, 0.5 + poly / 2, n)
+    s = rng.random((n, 3))
+    s[:, ~box.periodic] = rng.uniform(-0.1, 1.1, (n, int((~box.periodic).sum())))
+    x = box.to_cartesian(s)
+    # some particles stored through another periodic image, as unwrapped dumps have them
+    x += (rng.integers(-2, 3, (n, 3)) * box.periodic) @ box.h.T
+    return Frame(timestep=1, box=box, ids=rng.permutation(n) + 1, positions=x, radii=radii)
+
+
+def _in_cell(box: Box, x):
+    """x with its periodic coordinates brought into the cell (the same separations up to a
+    lattice vector)."""
+    s = box.to_fractional(x)
+    s[:, box.periodic] -= np.floor(s[:, box.periodic])
+    return box.to_cartesian(s)
+
+
+def _brute(box: Box, x, r):
+    """Touching pairs i < j through their shortest image (all 5^3 images tried)."""
+    x = _in_cell(box, x)
+    ii, jj = np.triu_indices(len(x), 1)
+    ranges = [np.arange(-2, 3) if p else np.array([0]) for p in box.periodic]
+    grid = np.array(np.meshgrid(*ranges, indexing="ij")).reshape(3, -1).T @ box.h.T
+    best = None
+    for g in grid:
+        d = x[ii] - x[jj] + g
+        if best is None:
+            best = d
+        else:
+            closer = np.einsum("pd,pd->p", d, d) < np.einsum("pd,pd->p", best, best)
+            best[closer] = d[closer]
+    touch = np.einsum("pd,pd->p", best, best) < (r[ii] + r[jj]) ** 2
+    return {(int(a), int(b)): v for a, b, v in zip(ii[touch], jj[touch], best[touch])}
+
+
+def _pairs(c):
+    out = {}
+    for a, b, v in zip(c.i.tolist(), c.j.tolist(), c.rij):
+        assert a < b
+        assert (a, b) not in out
+        out[(a, b)] = v
+    return out
+
+
+BOUNDARIES = [("pp", "pp", "pp"), ("pp", "pp", "fm"), ("fm", "pp", "pp"), ("pp", "ff", "ff"), ("fm", "fm", "fm")]
+
+
+@pytest.mark.parametrize("seed", [11, 12, 13])
+@pytest.mark.parametrize("boundary", BOUNDARIES)
+def test_cell_lists_find_the_pairs_of_a_search_over_all_images(native, seed, boundary):
+    f = _frame(seed, boundary)
+    s = f.box.to_fractional(f.positions)
+    per = f.box.periodic
+    wrap = np.floor(s[:, per])
+    s[:, per] -= wrap
+    got = contacts._cell_list_touching(f, s, wrap, 2 * f.radii.max(), None, 0.0)
+    assert got is not None  # the compiled path ran
+    want = _brute(f.box, f.positions, f.radii)
+    assert len(want) > 150
+    g = _pairs(got)
+    assert g.keys() == want.keys()
+    for k, v in want.items():
+        np.testing.assert_allclose(g[k], v, rtol=0, atol=1e-12)
+
+
+@pytest.mark.parametrize("seed", [21, 22])
+@pytest.mark.parametrize("boundary", BOUNDARIES[:3])
+def test_cell_lists_and_kdtree_agree(native, seed, boundary):
+    f = _frame(seed, boundary, n=3000)
+    a = contacts_from_positions(f)
+    b = contacts_from_positions(f, search="kdtree")
+    ka, kb = a.i * f.n + a.j, b.i * f.n + b.j
+    oa, ob = np.argsort(ka), np.argsort(kb)
+    assert_array_equal(ka[oa], kb[ob])
+    # the same arithmetic, r_i - r_j - h k from the positions as read, up to the order of
+    # the sum h k (particles stored up to 4 cells apart here)
+    np.testing.assert_allclose(a.rij[oa], b.rij[ob], rtol=0, atol=1e-14 * np.abs(f.box.h).max())
+    assert a.extra_images == b.extra_images == 0
+
+
+def test_precision_band_counts_agree(native, tmp_path):
+    """Pairs the rounding cannot decide: the same count by both searches, on a dump written
+    with LAMMPS's default %g (6 digits) and pairs placed at contact."""
+    f = _frame(31, ("pp", "pp", "pp"), n=2000, tilt=0.0)
+    x = _in_cell(f.box, f.positions)
+    r = f.radii.copy()
+    # the second of each of 200 pairs moved to touch the first within a part in 1e6
+    rng = np.random.default_rng(3)
+    for a in range(0, 400, 2):
+        u = rng.normal(size=3)
+        u /= np.linalg.norm(u)
+        x[a + 1] = x[a] + u * (r[a] + r[a + 1]) * (1 + rng.uniform(-1e-6, 1e-6))
+    lo, hi = f.box.origin, f.box.origin + np.diag(f.box.h)
+    lines = ["ITEM: TIMESTEP", "0", "ITEM: NUMBER OF ATOMS", str(f.n), "ITEM: BOX BOUNDS pp pp pp"]
+    lines += [f"{lo[d]:.17g} {hi[d]:.17g}" for d in range(3)]
+    lines.append("ITEM: ATOMS id type radius x y z")
+    lines += [f"{k + 1} 1 {r[k]:g} {x[k, 0]:g} {x[k, 1]:g} {x[k, 2]:g}" for k in range(f.n)]
+    path = tmp_path / "g.dump"
+    path.write_text("\n".join(lines) + "\n")
+    from jamanalysis.io.dump import DumpReader
+    g, prec = next(DumpReader(path).frames_and_precision("last"))
+    assert prec.digits == 6
+    a = contacts_from_positions(g, precision=prec)
+    b = contacts_from_positions(g, precision=prec, search="kdtree")
+    assert a.n == b.n
+    assert a.precision == b.precision
+    assert a.precision["ambiguous_pairs"] >= 100
+
+
+def test_a_full_output_buffer_is_retried(native):
+    """More pairs than the first guess of room (4 N + 1024): all are found."""
+    rng = np.random.default_rng(4)
+    n = 300
+    box = Box.from_lammps(np.zeros(3), np.full(3, 6.0), np.zeros(3), ("pp", "pp", "pp"))
+    x = rng.random((n, 3)) * 6.0
+    f = Frame(timestep=0, box=box, ids=np.arange(1, n + 1), positions=x, radii=np.full(n, 1.0))
+    s = box.to_fractional(x)
+    got = contacts._cell_list_touching(f, s, np.zeros((n, 3)), 2.0, None, 0.0)
+    assert got is not None and got.n > 4 * n + 1024
+    assert set(_pairs(got)) == set(_brute(box, x, f.radii))
+
+
+def test_kernel_reports_the_count_beyond_its_room(native):
+    box = Box.from_lammps(np.zeros(3), np.full(3, 6.0), np.zeros(3), ("pp", "pp", "pp"))
+    x = np.random.default_rng(5).random((200, 3)) * 6.0
+    r = np.full(200, 0.8)
+    i = np.full(10, -7, dtype=np.int64)
+    j = i.copy()
+    d = np.zeros((10, 3))
+    found = native.pairs(x, box.to_fractional(x), np.zeros((200, 3)), r, np.ascontiguousarray(box.h),
+                         np.ones(3, dtype=np.int32), np.array([3, 3, 3]), np.zeros(3), np.ones(3), 0.0, i, j, d)
+    assert found == len(_brute(box, x, r)) > 10
+    assert np.all(i >= 0)  # the room given was filled, nothing beyond it
+
+
+def test_too_few_periodic_cells_are_refused(native):
+    x = np.zeros((2, 3))
+    with pytest.raises(ValueError):
+        native.pairs(x, x, x, np.ones(2), np.eye(3), np.ones(3, dtype=np.int32), np.array([2, 3, 3]),
+                     np.zeros(3), np.ones(3), 0.0, np.zeros(4, dtype=np.int64), np.zeros(4, dtype=np.int64),
+                     np.zeros((4, 3)))
+
+
+@pytest.mark.parametrize("seed", range(6))
+@pytest.mark.parametrize("max_rounds", [None, 1, 2, 3])
+def test_peel_equals_the_numpy_rounds(native, seed, max_rounds):
+    rng = np.random.default_rng(seed)
+    n = int(rng.integers(50, 400))
+    m = int(rng.integers(n, 4 * n))
+    i = rng.integers(0, n, m)
+    j = rng.integers(0, n, m)
+    keep = i != j
+    i, j = i[keep], j[keep]
+    for k in (2, 3, 4, 6):
+        got, rounds = analysis._peel(n, i, j, k, max_rounds)
+        want, want_rounds = analysis._peel_numpy(n, i, j, k, max_rounds)
+        assert_array_equal(got, want)
+        assert rounds == want_rounds
+
+
+def test_peel_of_a_chain_takes_one_round_per_link(native):
+    """A path of n particles under z_min = 2 loses its two ends each round."""
+    n = 9
+    i = np.arange(n - 1)
+    got, rounds = analysis._peel(n, i, i + 1, 2, None)
+    assert got.all() and rounds == 5
+    got, rounds = analysis._peel(n, i, i + 1, 2, 2)
+    assert_array_equal(got, [True, True, False, False, False, False, False, True, True]) and rounds == 2
