@@ -13,6 +13,7 @@
 #define PY_SSIZE_T_CLEAN
 #include <Python.h>
 #include <math.h>
+#include <pthread.h>
 #include <stdint.h>
 #include <stdlib.h>
 #include <string.h>
@@ -31,109 +32,45 @@ get_buf(PyObject *obj, Py_buffer *view, int writable, Py_ssize_t need, const cha
     return 0;
 }
 
-/* pairs(pos, s, wrap, radii, h, per, ncell, lo, span, band, out_i, out_j, out_d) -> count
- *
- * pos   (n, 3) float64  positions as read
- * s     (n, 3) float64  fractional coordinates, wrapped into [0, 1) along periodic dimensions
- * wrap  (n, 3) float64  integer image counts taken off by the wrap: pos = origin + h (s + wrap)
- * radii (n,)   float64
- * h     (3, 3) float64  row-major, columns are the cell edge vectors
- * per   (3,)   int32    1 for a periodic dimension
- * ncell (3,)   int64    cells per dimension (>= 3 along periodic ones)
- * lo, span (3,) float64 the fractional range the cells cover per dimension
- * band  float           pairs with |d| < R_i + R_j + band are listed
- * out_i, out_j (cap,) int64, out_d (cap, 3) float64: the pairs, i < j, d = minimum image of
- *       pos_i - pos_j (the image through which the cells found them)
- *
- * Returns the number of pairs found; when it exceeds cap only the first cap were written
- * (call again with room for all).
- */
-static PyObject *
-pairs(PyObject *self, PyObject *args)
-{
-    PyObject *o[13];
+/* The search proper, over the cell slabs cx in [x0, x1), into a growing buffer. */
+typedef struct {
+    const double *sx;      /* per particle in cell order: pos (3), wrap (3), radius */
+    const int64_t *order;  /* row of the q-th particle in cell order */
+    const int64_t *start;  /* first particle of each cell, ntot + 1 entries */
+    const int64_t *nc;
+    const int32_t *per;
+    const double *h;
     double band;
-    if (!PyArg_ParseTuple(args, "OOOOOOOOOdOOO", &o[0], &o[1], &o[2], &o[3], &o[4], &o[5], &o[6],
-                          &o[7], &o[8], &band, &o[9], &o[10], &o[11]))
-        return NULL;
-    Py_buffer b[12];
-    int nb = 0;
-    PyObject *result = NULL;
-    int64_t *cell = NULL, *start = NULL, *order = NULL;
-    double *sx = NULL;
+    int64_t x0, x1;
+    int64_t *oi, *oj;
+    double *od;
+    Py_ssize_t size, cap;
+    int failed;
+} slab_job;
 
-    Py_buffer *bp = &b[0];
-    if (get_buf(o[0], bp, 0, 0, "pos") < 0) goto done;
-    nb++;
-    Py_ssize_t n = b[0].len / (3 * (Py_ssize_t)sizeof(double));
-    const char *names[12] = {"pos", "s", "wrap", "radii", "h", "per", "ncell", "lo", "span",
-                             "out_i", "out_j", "out_d"};
-    Py_ssize_t need[12] = {0, 24 * n, 24 * n, 8 * n, 72, 12, 24, 24, 24, 0, 0, 0};
-    for (int k = 1; k < 12; k++) {
-        if (get_buf(o[k], &b[k], k >= 9, need[k], names[k]) < 0) goto done;
-        nb++;
-    }
-    const double *pos = b[0].buf, *s = b[1].buf, *wrap = b[2].buf, *rad = b[3].buf, *h = b[4].buf;
-    const int32_t *per = b[5].buf;
-    const int64_t *nc = b[6].buf;
-    const double *lo = b[7].buf, *span = b[8].buf;
-    int64_t *oi = b[9].buf, *oj = b[10].buf;
-    double *od = b[11].buf;
-    Py_ssize_t cap = b[9].len / 8;
-    if (b[10].len / 8 < cap) cap = b[10].len / 8;
-    if (b[11].len / 24 < cap) cap = b[11].len / 24;
+static int
+grow(slab_job *J)
+{
+    Py_ssize_t cap = J->cap ? 2 * J->cap : 4096;
+    int64_t *i = realloc(J->oi, sizeof(int64_t) * cap);
+    if (i) J->oi = i;
+    int64_t *j = realloc(J->oj, sizeof(int64_t) * cap);
+    if (j) J->oj = j;
+    double *d = realloc(J->od, sizeof(double) * 3 * cap);
+    if (d) J->od = d;
+    if (!i || !j || !d) return -1;
+    J->cap = cap;
+    return 0;
+}
 
-    for (int d = 0; d < 3; d++) {
-        if (nc[d] < 1 || (per[d] && nc[d] < 3)) {
-            PyErr_SetString(PyExc_ValueError, "ncell: at least 1 cell, 3 along periodic dimensions");
-            goto done;
-        }
-    }
-    int64_t ntot = nc[0] * nc[1] * nc[2];
-    double rmax = 0.0;
-    cell = malloc(sizeof(int64_t) * (n > 0 ? n : 1));
-    start = calloc(ntot + 1, sizeof(int64_t));
-    order = malloc(sizeof(int64_t) * (n > 0 ? n : 1));
-    sx = malloc(sizeof(double) * 7 * (n > 0 ? n : 1));
-    if (!cell || !start || !order || !sx) {
-        PyErr_NoMemory();
-        goto done;
-    }
-    Py_ssize_t found = 0;
-    Py_BEGIN_ALLOW_THREADS
-    for (Py_ssize_t p = 0; p < n; p++) {
-        int64_t c[3];
-        for (int d = 0; d < 3; d++) {
-            double f = (s[3 * p + d] - lo[d]) / span[d] * (double)nc[d];
-            int64_t k = (int64_t)floor(f);
-            if (k < 0) k = 0;
-            if (k >= nc[d]) k = nc[d] - 1;
-            c[d] = k;
-        }
-        cell[p] = (c[0] * nc[1] + c[1]) * nc[2] + c[2];
-        start[cell[p] + 1]++;
-        if (rad[p] > rmax) rmax = rad[p];
-    }
-    for (int64_t k = 0; k < ntot; k++) start[k + 1] += start[k];
-    {
-        int64_t *fill = malloc(sizeof(int64_t) * (ntot > 0 ? ntot : 1));
-        if (fill) {
-            memcpy(fill, start, sizeof(int64_t) * ntot);
-            for (Py_ssize_t p = 0; p < n; p++) order[fill[cell[p]]++] = p;
-            free(fill);
-        } else {
-            n = -1;  /* reported below */
-        }
-    }
-    /* particles in cell order, each with its unwrapped position relative to its cell's
-     * periodic image (pos - h wrap = origin + h s) and radius, for locality */
-    for (Py_ssize_t q = 0; q < n; q++) {
-        Py_ssize_t p = order[q];
-        for (int d = 0; d < 3; d++) sx[7 * q + d] = pos[3 * p + d];
-        for (int d = 0; d < 3; d++) sx[7 * q + 3 + d] = wrap[3 * p + d];
-        sx[7 * q + 6] = rad[p];
-    }
-    for (int64_t cx = 0; cx < nc[0] && n >= 0; cx++)
+static void *
+search_slabs(void *arg)
+{
+    slab_job *J = arg;
+    const double *sx = J->sx, *h = J->h;
+    const int64_t *nc = J->nc, *start = J->start, *order = J->order;
+    const int32_t *per = J->per;
+    for (int64_t cx = J->x0; cx < J->x1; cx++)
     for (int64_t cy = 0; cy < nc[1]; cy++)
     for (int64_t cz = 0; cz < nc[2]; cz++) {
         int64_t c0 = (cx * nc[1] + cy) * nc[2] + cz;
@@ -165,37 +102,193 @@ pairs(PyObject *self, PyObject *args)
                         dy -= h[3] * k0 + h[4] * k1 + h[5] * k2;
                         dz -= h[6] * k0 + h[7] * k1 + h[8] * k2;
                     }
-                    double r = A[6] + B[6] + band;
+                    double r = A[6] + B[6] + J->band;
                     double d2 = dx * dx + dy * dy + dz * dz;
                     if (d2 < r * r) {
-                        if (found < cap) {
-                            int64_t ia = order[qa], ib = order[qb];
-                            if (ia < ib) {
-                                oi[found] = ia; oj[found] = ib;
-                                od[3 * found] = dx; od[3 * found + 1] = dy; od[3 * found + 2] = dz;
-                            } else {
-                                oi[found] = ib; oj[found] = ia;
-                                od[3 * found] = -dx; od[3 * found + 1] = -dy; od[3 * found + 2] = -dz;
-                            }
+                        if (J->size == J->cap && grow(J) < 0) {
+                            J->failed = 1;
+                            return NULL;
                         }
-                        found++;
+                        Py_ssize_t f = J->size++;
+                        int64_t ia = order[qa], ib = order[qb];
+                        if (ia < ib) {
+                            J->oi[f] = ia; J->oj[f] = ib;
+                            J->od[3 * f] = dx; J->od[3 * f + 1] = dy; J->od[3 * f + 2] = dz;
+                        } else {
+                            J->oi[f] = ib; J->oj[f] = ia;
+                            J->od[3 * f] = -dx; J->od[3 * f + 1] = -dy; J->od[3 * f + 2] = -dz;
+                        }
                     }
                 }
             }
         }
     }
-    Py_END_ALLOW_THREADS
-    if (n < 0) {
+    return NULL;
+}
+
+#define MAX_THREADS 64
+
+/* pairs(pos, s, wrap, radii, h, per, ncell, lo, span, band, out_i, out_j, out_d, threads) -> count
+ *
+ * pos   (n, 3) float64  positions as read
+ * s     (n, 3) float64  fractional coordinates, wrapped into [0, 1) along periodic dimensions
+ * wrap  (n, 3) float64  integer image counts taken off by the wrap: pos = origin + h (s + wrap)
+ * radii (n,)   float64
+ * h     (3, 3) float64  row-major, columns are the cell edge vectors
+ * per   (3,)   int32    1 for a periodic dimension
+ * ncell (3,)   int64    cells per dimension (>= 3 along periodic ones)
+ * lo, span (3,) float64 the fractional range the cells cover per dimension
+ * band  float           pairs with |d| < R_i + R_j + band are listed
+ * out_i, out_j (cap,) int64, out_d (cap, 3) float64: the pairs, i < j, d = minimum image of
+ *       pos_i - pos_j (the image through which the cells found them)
+ * threads  int          threads to search with (slabs of cells, balanced by particles);
+ *       the pairs come in the same order whatever the number
+ *
+ * Returns the number of pairs found; when it exceeds cap nothing was written (call again
+ * with room for all).
+ */
+static PyObject *
+pairs(PyObject *self, PyObject *args)
+{
+    PyObject *o[12];
+    double band;
+    int threads = 1;
+    if (!PyArg_ParseTuple(args, "OOOOOOOOOdOOO|i", &o[0], &o[1], &o[2], &o[3], &o[4], &o[5], &o[6],
+                          &o[7], &o[8], &band, &o[9], &o[10], &o[11], &threads))
+        return NULL;
+    Py_buffer b[12];
+    int nb = 0;
+    PyObject *result = NULL;
+    int64_t *cell = NULL, *start = NULL, *order = NULL, *fill = NULL;
+    double *sx = NULL;
+    slab_job jobs[MAX_THREADS];
+    int njobs = 0;
+    memset(jobs, 0, sizeof(jobs));
+
+    if (get_buf(o[0], &b[0], 0, 0, "pos") < 0) goto done;
+    nb++;
+    Py_ssize_t n = b[0].len / (3 * (Py_ssize_t)sizeof(double));
+    const char *names[12] = {"pos", "s", "wrap", "radii", "h", "per", "ncell", "lo", "span",
+                             "out_i", "out_j", "out_d"};
+    Py_ssize_t need[12] = {0, 24 * n, 24 * n, 8 * n, 72, 12, 24, 24, 24, 0, 0, 0};
+    for (int k = 1; k < 12; k++) {
+        if (get_buf(o[k], &b[k], k >= 9, need[k], names[k]) < 0) goto done;
+        nb++;
+    }
+    const double *pos = b[0].buf, *s = b[1].buf, *wrap = b[2].buf, *rad = b[3].buf, *h = b[4].buf;
+    const int32_t *per = b[5].buf;
+    const int64_t *nc = b[6].buf;
+    const double *lo = b[7].buf, *span = b[8].buf;
+    Py_ssize_t cap = b[9].len / 8;
+    if (b[10].len / 8 < cap) cap = b[10].len / 8;
+    if (b[11].len / 24 < cap) cap = b[11].len / 24;
+
+    for (int d = 0; d < 3; d++) {
+        if (nc[d] < 1 || (per[d] && nc[d] < 3)) {
+            PyErr_SetString(PyExc_ValueError, "ncell: at least 1 cell, 3 along periodic dimensions");
+            goto done;
+        }
+    }
+    if (threads < 1) threads = 1;
+    if (threads > MAX_THREADS) threads = MAX_THREADS;
+    if (threads > nc[0]) threads = (int)nc[0];
+    int64_t ntot = nc[0] * nc[1] * nc[2];
+    Py_ssize_t n1 = n > 0 ? n : 1;
+    cell = malloc(sizeof(int64_t) * n1);
+    start = calloc(ntot + 1, sizeof(int64_t));
+    order = malloc(sizeof(int64_t) * n1);
+    fill = malloc(sizeof(int64_t) * (ntot > 0 ? ntot : 1));
+    sx = malloc(sizeof(double) * 7 * n1);
+    if (!cell || !start || !order || !fill || !sx) {
         PyErr_NoMemory();
         goto done;
     }
-    (void)rmax;
+    int failed = 0;
+    Py_ssize_t found = 0;
+    Py_BEGIN_ALLOW_THREADS
+    for (Py_ssize_t p = 0; p < n; p++) {
+        int64_t c[3];
+        for (int d = 0; d < 3; d++) {
+            double f = (s[3 * p + d] - lo[d]) / span[d] * (double)nc[d];
+            int64_t k = (int64_t)floor(f);
+            if (k < 0) k = 0;
+            if (k >= nc[d]) k = nc[d] - 1;
+            c[d] = k;
+        }
+        cell[p] = (c[0] * nc[1] + c[1]) * nc[2] + c[2];
+        start[cell[p] + 1]++;
+    }
+    for (int64_t k = 0; k < ntot; k++) start[k + 1] += start[k];
+    memcpy(fill, start, sizeof(int64_t) * ntot);
+    for (Py_ssize_t p = 0; p < n; p++) order[fill[cell[p]]++] = p;
+    /* particles in cell order with their positions, image counts and radii, for locality */
+    for (Py_ssize_t q = 0; q < n; q++) {
+        Py_ssize_t p = order[q];
+        for (int d = 0; d < 3; d++) sx[7 * q + d] = pos[3 * p + d];
+        for (int d = 0; d < 3; d++) sx[7 * q + 3 + d] = wrap[3 * p + d];
+        sx[7 * q + 6] = rad[p];
+    }
+    /* slabs of cx with about n / threads particles each */
+    int64_t slab = nc[1] * nc[2];
+    int64_t x0 = 0;
+    for (int t = 0; t < threads; t++) {
+        int64_t x1 = x0;
+        if (t == threads - 1) {
+            x1 = nc[0];
+        } else {
+            int64_t want = (int64_t)((double)n * (t + 1) / threads);
+            while (x1 < nc[0] && start[(x1 + 1) * slab] <= want) x1++;
+            if (x1 == x0 && x1 < nc[0]) x1++;
+        }
+        slab_job *J = &jobs[njobs++];
+        J->sx = sx; J->order = order; J->start = start; J->nc = nc; J->per = per; J->h = h;
+        J->band = band; J->x0 = x0; J->x1 = x1;
+        x0 = x1;
+    }
+    pthread_t tid[MAX_THREADS];
+    int started[MAX_THREADS] = {0};
+    for (int t = 1; t < njobs; t++)
+        started[t] = pthread_create(&tid[t], NULL, search_slabs, &jobs[t]) == 0;
+    search_slabs(&jobs[0]);
+    for (int t = 1; t < njobs; t++) {
+        if (started[t]) pthread_join(tid[t], NULL);
+        else search_slabs(&jobs[t]);  /* no thread to be had: here */
+    }
+    for (int t = 0; t < njobs; t++) {
+        failed |= jobs[t].failed;
+        found += jobs[t].size;
+    }
+    if (!failed && found <= cap) {
+        int64_t *oi = b[9].buf, *oj = b[10].buf;
+        double *od = b[11].buf;
+        Py_ssize_t at = 0;
+        for (int t = 0; t < njobs; t++) {
+            Py_ssize_t m = jobs[t].size;
+            if (m) {
+                memcpy(oi + at, jobs[t].oi, sizeof(int64_t) * m);
+                memcpy(oj + at, jobs[t].oj, sizeof(int64_t) * m);
+                memcpy(od + 3 * at, jobs[t].od, sizeof(double) * 3 * m);
+            }
+            at += m;
+        }
+    }
+    Py_END_ALLOW_THREADS
+    if (failed) {
+        PyErr_NoMemory();
+        goto done;
+    }
     result = PyLong_FromSsize_t(found);
 done:
     for (int k = 0; k < nb; k++) PyBuffer_Release(&b[k]);
+    for (int t = 0; t < njobs; t++) {
+        free(jobs[t].oi);
+        free(jobs[t].oj);
+        free(jobs[t].od);
+    }
     free(cell);
     free(start);
     free(order);
+    free(fill);
     free(sx);
     return result;
 }

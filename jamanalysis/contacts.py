@@ -315,12 +315,15 @@ def _cell_list_touching(frame: Frame, s: np.ndarray, wrap: np.ndarray, cutoff: f
     w[:, box.periodic] = wrap
     args = (pos, np.ascontiguousarray(s), w, radii, np.ascontiguousarray(box.h),
             box.periodic.astype(np.int32), nc, lo, span, float(band_max))
+    from ._cores import spare_cores
+
+    threads = min(spare_cores(), 8) if n >= 20000 else 1
     cap = 4 * n + 1024
     while True:
         i = np.empty(cap, dtype=np.int64)
         j = np.empty(cap, dtype=np.int64)
         d = np.empty((cap, 3))
-        found = mod.pairs(*args, i, j, d)
+        found = mod.pairs(*args, i, j, d, threads)
         if found <= cap:
             break
         cap = found

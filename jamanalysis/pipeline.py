@@ -25,6 +25,7 @@ from typing import Any, Callable, Iterator
 from .contacts import Contacts, contacts_from_local, contacts_from_positions
 from .errors import InputError, JamError, ParameterError
 from .frame import Frame
+from . import _cores
 from .io import _columns
 from .io._lines import LineSource, open_binary, release
 from .io.dump import DumpReader, LocalDumpReader
@@ -282,7 +283,7 @@ _WORKER: _Context | None = None
 def _init_worker(ctx: _Context) -> None:
     global _WORKER
     _WORKER = ctx
-    _columns.ARROW_THREADS = False  # the processes are the parallelism
+    _cores.THREADS = 1  # the processes are the parallelism
 
 
 def _run_in_worker(task: _Task):

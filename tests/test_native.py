@@ -167,7 +167,30 @@ def test_kernel_reports_the_count_beyond_its_room(native):
     found = native.pairs(x, box.to_fractional(x), np.zeros((200, 3)), r, np.ascontiguousarray(box.h),
                          np.ones(3, dtype=np.int32), np.array([3, 3, 3]), np.zeros(3), np.ones(3), 0.0, i, j, d)
     assert found == len(_brute(box, x, r)) > 10
-    assert np.all(i >= 0)  # the room given was filled, nothing beyond it
+    assert np.all(i == -7)  # nothing written into too little room
+
+
+@pytest.mark.parametrize("boundary", [("pp", "pp", "pp"), ("fm", "pp", "pp")])
+def test_threads_give_the_same_pairs_in_the_same_order(native, boundary):
+    f = _frame(41, boundary, n=4000)
+    s = f.box.to_fractional(f.positions)
+    per = f.box.periodic
+    wrap = np.zeros((f.n, 3))
+    wrap[:, per] = np.floor(s[:, per])
+    s[:, per] -= wrap[:, per]
+    nc, lo, span = contacts._cells(f.box, s, 2 * f.radii.max(), f.n)
+    out = []
+    args = (f.positions, s, wrap, f.radii, np.ascontiguousarray(f.box.h), per.astype(np.int32), nc, lo, span, 0.0)
+    cap = native.pairs(*args, np.empty(0, dtype=np.int64), np.empty(0, dtype=np.int64), np.empty((0, 3)))
+    assert cap > 10000
+    for threads in (1, 2, 3, 7):
+        i, j, d = np.empty(cap, dtype=np.int64), np.empty(cap, dtype=np.int64), np.empty((cap, 3))
+        assert native.pairs(*args, i, j, d, threads) == cap
+        out.append((i, j, d))
+    for i, j, d in out[1:]:
+        assert_array_equal(i, out[0][0])
+        assert_array_equal(j, out[0][1])
+        assert_array_equal(d, out[0][2])
 
 
 def test_too_few_periodic_cells_are_refused(native):

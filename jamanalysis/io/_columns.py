@@ -18,73 +18,18 @@ from __future__ import annotations
 import io
 import os
 import re
-import time
 import warnings
 from typing import Sequence
 
 import numpy as np
 
+from .._cores import spare_cores
 from ..errors import InputError
 
 
-#: Whether pyarrow's CSV reader may use threads: None (default) decides by the load of the
-#: machine (:func:`_arrow_threads`); worker processes that each parse a frame set False
-#: (the processes are the parallelism).
-ARROW_THREADS: bool | None = None
-_IDLE_CORES: bool | None = None
-
-
-def _own_running() -> int:
-    """Threads of this process that are runnable now (numpy's BLAS threads spin for a
-    while after they start)."""
-    n = 0
-    for tid in os.listdir("/proc/self/task"):
-        try:
-            with open(f"/proc/self/task/{tid}/stat", "rb") as f:
-                stat = f.read()
-        except OSError:
-            continue
-        if stat[stat.rfind(b")") + 2:][:1] == b"R":
-            n += 1
-    return max(n, 1)
-
-
-def _running_others() -> float:
-    """How many other tasks hold a core now: the kernel's count of runnable tasks
-    (/proc/loadavg's fourth field) less this process's own; where there is no such file,
-    the one-minute load average. The count is a snapshot, the load average lags by a
-    minute (a machine idle for ten seconds still shows the load of before)."""
-    try:
-        seen = []
-        for _ in range(3):  # the least of three looks 1 ms apart: kernel threads come and go
-            with open("/proc/loadavg", "rb") as f:
-                running = int(f.read().split()[3].split(b"/")[0])
-            seen.append(running - _own_running())
-            time.sleep(0.001)
-        return float(max(min(seen), 0))
-    except (OSError, IndexError, ValueError):
-        pass
-    try:
-        return os.getloadavg()[0]
-    except (AttributeError, OSError):
-        return 0.0
-
-
 def _arrow_threads() -> bool:
-    """Threads only where a core is idle: on the loaded 2-core machine (load average 3.4)
-    the 16-column benchmark frame parsed in 0.31-0.48 s on one thread against 0.45-1.07 s
-    with pyarrow's pool, whose threads wait for cores other processes hold; on the idle
-    machine 0.23 s with the pool against 0.37 s on one thread."""
-    global _IDLE_CORES
-    if ARROW_THREADS is not None:
-        return ARROW_THREADS
-    if _IDLE_CORES is None:
-        try:
-            cores = len(os.sched_getaffinity(0))
-        except (AttributeError, OSError):
-            cores = os.cpu_count() or 1
-        _IDLE_CORES = cores > 1 and _running_others() < cores - 1.0
-    return _IDLE_CORES
+    """pyarrow's thread pool only where another core is idle now (:mod:`jamanalysis._cores`)."""
+    return spare_cores() > 1
 
 
 def _parse_block(path: str, header, usecols: Sequence[str], int_cols: set[str], where: str,
