@@ -7,7 +7,12 @@ Workloads (made by bench/make_bench_data.py with LAMMPS, %.17g dumps):
   omegaz``, and its contact dump (8 columns, ~1.0 M rows);
 * wide: the same frame with the 16 columns ``id type x y z radius mass vx vy vz omegax
   omegay omegaz fx fy fz``, plain and gzip (``gzip -6``, made here);
-* trajectory: 30 frames of 25,600 particles (wide columns), plain text.
+* trajectory: 30 frames of 25,600 particles (wide columns), plain text;
+* dense: another packing (P = 1e-2) replicated to 409,600 particles, Z_all = 5.7, wide
+  columns, with its contact dump.
+
+The package's modules are byte-compiled first (``compileall``), as an install from a wheel
+leaves them; the commands then run as a user's would on a second call.
 
 Baselines, each a whole fresh process, measured interleaved with the commands they judge:
 
@@ -24,7 +29,7 @@ an idle 2-core machine; peak memory <= 1.5 GiB. The load average is printed befo
 after: on a loaded machine single timings are not comparable between runs, the ratios of
 one run are (each the ratio of medians of interleaved repeats).
 
-Usage: python bench/bench_analyze.py [--repeat 5] [--only narrow,wide,gz,ovito,traj]
+Usage: python bench/bench_analyze.py [--repeat 5] [--only narrow,wide,gz,ovito,traj,dense]
 """
 
 from __future__ import annotations
@@ -93,11 +98,15 @@ def have_ovito() -> bool:
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--repeat", type=int, default=5)
-    ap.add_argument("--only", default="narrow,wide,gz,ovito,traj",
+    ap.add_argument("--only", default="narrow,wide,gz,ovito,traj,dense",
                     help="comma-separated workloads (default all)")
     args = ap.parse_args()
     only = set(args.only.split(","))
     subprocess.run([sys.executable, str(HERE / "make_bench_data.py")], check=True, stdout=subprocess.DEVNULL)
+    # byte-compiled modules, as a wheel install leaves them (PYTHONDONTWRITEBYTECODE would
+    # otherwise make every command compile the package's sources again)
+    subprocess.run([sys.executable, "-m", "compileall", "-q", str(HERE.parent / "jamanalysis"),
+                    str(HERE.parent / "backends")], check=True)
     atoms, contacts, wide, traj = (OUT / n for n in ("atoms.dump", "contacts.dump", "wide_atoms.dump", "traj.dump"))
     wide_gz = OUT / "wide_atoms.dump.gz"
     if "gz" in only and not wide_gz.exists():
@@ -132,12 +141,24 @@ def main() -> int:
         print("OVITO baseline skipped: the ovito module does not import here (pip install ovito)")
     if ovito:
         cases["wide: OVITO coordination (cutoff 1.0)"] = [*py, _OVITO, str(wide)]
+    dense, dense_c = OUT / "dense" / "wide_atoms.dump", OUT / "dense" / "contacts.dump"
+    if "dense" in only:
+        cases.update({
+            "dense: floor, atoms + contacts": [*py, _FLOOR, str(dense), str(dense_c)],
+            "dense: analyze --contacts": [*jam, str(dense), "--contacts", str(dense_c), "--mu", "0.2",
+                                          "--json", str(OUT / "r-dense-c.json")],
+            "dense: floor, atoms": [*py, _FLOOR, str(dense)],
+            "dense: analyze (positions)": [*jam, str(dense), "--mu", "0.2", "--json", str(OUT / "r-dense-p.json")],
+        })
+        if ovito:
+            cases["dense: OVITO coordination (cutoff 1.0)"] = [*py, _OVITO, str(dense)]
     if "traj" in only:
         for jobs in ("1", "2"):
             cases[f"trajectory: analyze --frame all --jobs {jobs}"] = [
                 *jam, str(traj), "--frame", "all", "--mu", "0.2", "--jobs", jobs, "--json",
                 str(OUT / f"r-traj-{jobs}.json")]
-    sizes = {p.name: p.stat().st_size / 2**20 for p in (atoms, contacts, wide, traj, wide_gz) if p.exists()}
+    sizes = {str(p.relative_to(OUT)): p.stat().st_size / 2**20
+             for p in (atoms, contacts, wide, traj, wide_gz, dense, dense_c) if p.exists()}
     print("files (MiB): " + ", ".join(f"{k} {v:.0f}" for k, v in sizes.items()))
     print(f"load average before: {load()}  (2-core machine; {args.repeat} repeats, interleaved; medians)",
           flush=True)
@@ -160,7 +181,7 @@ def main() -> int:
 
     summary = {"load_before_after": load(), "medians": med, "ratios": {}}
     lines = []
-    for tag in ("narrow", "wide"):
+    for tag in ("narrow", "wide", "dense"):
         if f"{tag}: analyze --contacts" in med:
             r = ratio(f"{tag}: analyze --contacts", f"{tag}: floor, atoms + contacts")
             rc = ratio(f"{tag}: analyze --contacts", f"{tag}: floor, atoms + contacts", 2)
@@ -168,10 +189,18 @@ def main() -> int:
             r = ratio(f"{tag}: analyze (positions)", f"{tag}: floor, atoms")
             rc = ratio(f"{tag}: analyze (positions)", f"{tag}: floor, atoms", 2)
             lines.append((f"{tag} from positions / floor", r, rc, "<= 3.0"))
-    if ovito:
-        lines.append(("wide from positions / OVITO", ratio("wide: analyze (positions)",
-                                                           "wide: OVITO coordination (cutoff 1.0)"),
-                      ratio("wide: analyze (positions)", "wide: OVITO coordination (cutoff 1.0)", 2), "<= 1.0"))
+    def paired(a, b):
+        """Median over the repeats of each repeat's own ratio (the two ran back to back)."""
+        return statistics.median(x[0] / y[0] for x, y in zip(results[a], results[b]))
+
+    for tag in ("wide", "dense"):
+        if f"{tag}: OVITO coordination (cutoff 1.0)" in med:
+            print(f"{tag} from positions / OVITO, median of paired runs: "
+                  f"{paired(f'{tag}: analyze (positions)', f'{tag}: OVITO coordination (cutoff 1.0)'):.2f}x")
+            lines.append((f"{tag} from positions / OVITO", ratio(f"{tag}: analyze (positions)",
+                                                                 f"{tag}: OVITO coordination (cutoff 1.0)"),
+                          ratio(f"{tag}: analyze (positions)", f"{tag}: OVITO coordination (cutoff 1.0)", 2),
+                          "<= 1.0"))
     if "wide.gz: analyze (positions)" in med:
         base = med["wide: analyze (positions)"][0] + med["wide.gz: gzip -dc"][0]
         base_c = med["wide: analyze (positions)"][2] + med["wide.gz: gzip -dc"][2]
@@ -190,7 +219,7 @@ def main() -> int:
     jam_peak = max(v[1] for k, v in med.items() if "analyze" in k)
     summary["peak_analyze_gib"] = jam_peak / 1024
     print(f"peak memory of analyze: {jam_peak / 1024:.2f} GiB (target <= 1.5 GiB)")
-    for rec_name in ("r-wide-c.json", "r-wide-p.json"):
+    for rec_name in ("r-wide-c.json", "r-wide-p.json", "r-dense-c.json", "r-dense-p.json"):
         p = OUT / rec_name
         if p.exists():
             rec = json.loads(p.read_text())

@@ -18,6 +18,11 @@ every workload:
   velocities, 580 steps of ``nve/sphere`` dumped every 20 steps: ``traj.dump``, a
   30-frame plain-text trajectory with the wide columns (added here).
 
+A second run of the same input at P = 1e-2 (another seed, no trajectory) writes the
+denser workload in bench/out/dense/: ``wide_atoms.dump`` (16 columns) and ``contacts.dump``
+of 409,600 particles at Z_all = 5.7 (a frame of the coordination users' dumps of
+frictional packings at moderate pressure have).
+
 Runs, in bench/out/::
 
     lmp -in bench_all.in -log log.lammps -screen none -nocite
@@ -41,7 +46,9 @@ from pathlib import Path
 HERE = Path(__file__).resolve().parent
 OUT = HERE / "out"
 INPUT = HERE.parent / "data" / "inputs" / "bench_packing.in"
-FILES = ("atoms.dump", "contacts.dump", "wide_atoms.dump", "traj.dump")
+FILES = ("atoms.dump", "contacts.dump", "wide_atoms.dump", "traj.dump", "dense/wide_atoms.dump",
+         "dense/contacts.dump")
+DENSE_VARS = ["-var", "P", "1e-2", "-var", "seed", "4242", "-var", "outdir", "dense"]
 WIDE_COLUMNS = "id type x y z radius mass vx vy vz omegax omegay omegaz fx fy fz"
 TRAJ_FRAMES = 30
 TRAJ_EVERY = 20
@@ -79,7 +86,7 @@ run             {TRAJ_EVERY * (TRAJ_FRAMES - 1)}
 """
 
 
-def bench_input(text: str) -> str:
+def bench_input(text: str, trajectory: bool = True) -> str:
     """bench_packing.in with the wide dump, the saved jammed state and the trajectory."""
     lines = text.splitlines(keepends=True)
     fmt = [k for k, ln in enumerate(lines) if re.match(r"dump_modify\s+atoms\s+format", ln)]
@@ -88,7 +95,7 @@ def bench_input(text: str) -> str:
         sys.exit(f"{INPUT}: expected one 'dump_modify atoms format' and one 'pair_style none' line")
     lines.insert(fmt[0] + 1, _WIDE_DUMP)
     lines.insert(rep[0], _SAVE)
-    return "".join(lines) + _TRAJECTORY
+    return "".join(lines) + (_TRAJECTORY if trajectory else "")
 
 
 def find_lmp() -> list[str]:
@@ -134,11 +141,20 @@ def main() -> int:
         report()
         return 0
     OUT.mkdir(parents=True, exist_ok=True)
-    (OUT / "bench_all.in").write_text(bench_input(INPUT.read_text()))
-    cmd = find_lmp() + ["-in", "bench_all.in", "-log", "log.lammps", "-screen", "none", "-nocite"]
-    start = time.perf_counter()
-    subprocess.run(cmd, cwd=OUT, check=True)
-    print(f"LAMMPS took {time.perf_counter() - start:.1f} s")
+    lmp = find_lmp()
+    if args.force or not all((OUT / name).is_file() for name in FILES[:4]):
+        (OUT / "bench_all.in").write_text(bench_input(INPUT.read_text()))
+        cmd = lmp + ["-in", "bench_all.in", "-log", "log.lammps", "-screen", "none", "-nocite"]
+        start = time.perf_counter()
+        subprocess.run(cmd, cwd=OUT, check=True)
+        print(f"LAMMPS took {time.perf_counter() - start:.1f} s")
+    if args.force or not all((OUT / name).is_file() for name in FILES[4:]):
+        (OUT / "dense").mkdir(exist_ok=True)
+        (OUT / "bench_dense.in").write_text(bench_input(INPUT.read_text(), trajectory=False))
+        cmd = lmp + ["-in", "bench_dense.in", "-log", "dense/log.lammps", "-screen", "none", "-nocite", *DENSE_VARS]
+        start = time.perf_counter()
+        subprocess.run(cmd, cwd=OUT, check=True)
+        print(f"LAMMPS (dense) took {time.perf_counter() - start:.1f} s")
     report()
     return 0
 

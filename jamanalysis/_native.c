@@ -367,7 +367,42 @@ out:
     return PyLong_FromLong(rounds);
 }
 
+/* newlines(buf, pos, end, need) -> (offset, count)
+ *
+ * Up to need newlines in buf[pos:end]: the offset just past the last one counted and how
+ * many were counted (memchr: the frame scan of a trajectory reads every byte once).
+ */
+static PyObject *
+newlines(PyObject *self, PyObject *args)
+{
+    PyObject *obj;
+    Py_ssize_t pos, end, need;
+    if (!PyArg_ParseTuple(args, "Onnn", &obj, &pos, &end, &need))
+        return NULL;
+    Py_buffer view;
+    if (PyObject_GetBuffer(obj, &view, PyBUF_SIMPLE) < 0)
+        return NULL;
+    if (end > view.len) end = view.len;
+    if (pos < 0) pos = 0;
+    Py_ssize_t count = 0;
+    const char *base = view.buf;
+    Py_BEGIN_ALLOW_THREADS
+    while (pos < end && count < need) {
+        const char *hit = memchr(base + pos, '\n', (size_t)(end - pos));
+        if (!hit) {
+            pos = end;
+            break;
+        }
+        pos = hit - base + 1;
+        count++;
+    }
+    Py_END_ALLOW_THREADS
+    PyBuffer_Release(&view);
+    return Py_BuildValue("nn", pos, count);
+}
+
 static PyMethodDef methods[] = {
+    {"newlines", newlines, METH_VARARGS, "Offset past the need-th newline of buf[pos:end], and the count."},
     {"pairs", pairs, METH_VARARGS, "Pairs within contact distance (+ band), by cell lists."},
     {"peel", peel, METH_VARARGS, "Iterated removal of particles with fewer than kmin contacts."},
     {NULL, NULL, 0, NULL},

@@ -22,10 +22,10 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Callable, Iterator
 
-from .contacts import Contacts, contacts_from_local, contacts_from_positions
+from . import _cores
+from .contacts import Contacts, _native, contacts_from_local, contacts_from_positions
 from .errors import InputError, JamError, ParameterError
 from .frame import Frame
-from . import _cores
 from .io import _columns
 from .io._lines import LineSource, open_binary, release
 from .io.dump import DumpReader, LocalDumpReader
@@ -359,12 +359,16 @@ def map_frames(fn: Callable[[Frame, Contacts], Any], atoms: str | os.PathLike,
             progress(done, task.header.timestep, task.fraction)
 
     if jobs <= 1:
-        for task in tasks:
-            if isinstance(task, _Failure):
-                raise task.error
-            out = ctx.run(task)
-            report(task)
-            yield out
+        saved, _cores.THREADS = _cores.THREADS, 1  # one job: one core, threads included
+        try:
+            for task in tasks:
+                if isinstance(task, _Failure):
+                    raise task.error
+                out = ctx.run(task)
+                report(task)
+                yield out
+        finally:
+            _cores.THREADS = saved
         return
     first = next(tasks, None)
     second = next(tasks, None) if isinstance(first, _Task) else None
@@ -379,7 +383,7 @@ def map_frames(fn: Callable[[Frame, Contacts], Any], atoms: str | os.PathLike,
         return
     # imported once here, before the workers fork, rather than in each of them
     _columns._arrow()
-    if ctx.local is None:  # the k-d tree of contacts_from_positions
+    if ctx.local is None and _native() is None:  # the k-d tree of contacts_from_positions
         import scipy.spatial  # noqa: F401
     pool = _pool(ctx, jobs)
     inflight: deque = deque()

@@ -226,3 +226,18 @@ def test_peel_of_a_chain_takes_one_round_per_link(native):
     assert got.all() and rounds == 5
     got, rounds = analysis._peel(n, i, i + 1, 2, 2)
     assert_array_equal(got, [True, True, False, False, False, False, False, True, True]) and rounds == 2
+
+
+def test_newline_scan_equals_numpy(native):
+    from jamanalysis.io import _lines
+
+    rng = np.random.default_rng(9)
+    buf = bytes(rng.choice([ord("a"), ord(" "), 10], size=20000, p=[0.8, 0.15, 0.05]).astype(np.uint8))
+    for _ in range(200):
+        pos = int(rng.integers(0, len(buf)))
+        end = int(rng.integers(pos, len(buf) + 1))
+        need = int(rng.integers(0, 60))
+        nl = np.flatnonzero(np.frombuffer(buf, dtype=np.uint8)[pos:end] == 10)
+        want = (pos + int(nl[need - 1]) + 1, need) if 0 < need <= nl.size else (end if need else pos, min(need, nl.size))
+        assert native.newlines(buf, pos, end, need) == want
+        assert _lines._nth_newline(buf, pos, end, need) == want
