@@ -6,6 +6,8 @@
 * :mod:`.engine` — :class:`~.engine.Engine`, particles + cell + barostat + list;
 * :mod:`.lmpio` — LAMMPS-format dumps, logs and data files;
 * :mod:`.stage` — one protocol stage as a program (``python -m jamanalysis.backends.reference``);
+* :mod:`.strain`, :mod:`.probe` — strain probes of a state (the affine step of the tangential
+  histories, the quench at fixed cell; ``python -m jamanalysis.backends.reference.probe``);
 * :mod:`.backend` — the ``reference`` backend of ``jamanalyze run``.
 
 See ``docs/reference-engine.md``.
@@ -30,7 +32,7 @@ def _drop_stale_kernel_caches(here=None) -> None:
     Numba validates a cached function against its own source file only, yet the cache of a
     kernel holds the compiled code of the kernels it calls from the other kernel modules:
     after an edit of ``forces.py`` the cached ``integrate.advance`` would keep the old pair
-    loop. A stamp of the five sources' contents beside the caches (``__pycache__/
+    loop. A stamp of the kernel sources' contents beside the caches (``__pycache__/
     kernels.stamp``) tells; on a mismatch the kernels' cache files are removed (they are
     rebuilt on first use, ~15 s). An install whose ``__pycache__`` is not writable never
     changes its sources, and Numba caches it elsewhere: nothing to do then.
@@ -39,7 +41,9 @@ def _drop_stale_kernel_caches(here=None) -> None:
     from pathlib import Path
 
     here = Path(__file__).parent if here is None else Path(here)
-    modules = ("geometry", "neighbors", "forces", "barostat", "integrate")
+    # strain.py (the probes' kernels) calls the others; a folder without it stamps the rest
+    modules = tuple(m for m in ("geometry", "neighbors", "forces", "barostat", "integrate", "strain")
+                    if m != "strain" or (here / "strain.py").exists())
     try:
         digest = hashlib.sha256(b"".join((here / f"{m}.py").read_bytes() for m in modules)).hexdigest()
     except OSError:

@@ -1,5 +1,6 @@
-"""``jamanalyze moduli``: elastic moduli of a packing by strain probes on LAMMPS and by the
-stiffness matrix (:mod:`jamanalysis.runs.probes`, :mod:`jamanalysis.moduli`).
+"""``jamanalyze moduli``: elastic moduli of a packing by strain probes on the run's engine
+(LAMMPS or the reference engine) and by the stiffness matrix (:mod:`jamanalysis.runs.probes`,
+:mod:`jamanalysis.moduli`).
 
 * ``jamanalyze moduli RUN_DIR [--json OUT] [--strain EPS] [--route both|probe|hessian]
   [--sliding slip|free|stick]``: a run directory's final state;
@@ -32,6 +33,8 @@ def _table(res: dict) -> str:
     line("G affine", res["affine"]["shear_modulus"])
     width = [max(len(r[k]) for r in rows) for k in range(4)]
     out = ["  ".join(c.rjust(w) if k else c.ljust(w) for k, (c, w) in enumerate(zip(r, width))) for r in rows]
+    if res.get("probe_backend"):
+        out.append(f"strain probes on {res['probe_backend']}")
     z, p = res.get("Z"), res.get("pressure")
     out.append(f"Z = {z:.4f}" if isinstance(z, float) else "Z = -")
     out.append(f"pressure = {p:.6g}" if isinstance(p, float) else "pressure = -")
@@ -121,12 +124,14 @@ def register(sub) -> None:
             namespace.strain_given = True
 
     m = sub.add_parser(
-        "moduli", help="bulk and shear moduli: strain probes on LAMMPS and the stiffness matrix",
-        description="Elastic moduli of a packing. RUN_DIR (a complete LAMMPS run directory): the final state is "
-        "quenched at fixed cell, strained by +-EPS (and +-EPS/2) in each of the 6 Voigt components and quenched "
-        "again (one LAMMPS process per probe); the stiffness tensor is the central difference of the stresses. "
-        "Beside it the stiffness-matrix (Hessian) route on the same quenched packing. ATOMS --contacts LOCAL "
-        "--mu MU: the stiffness route alone on dumps. Prints a table; --json writes everything.")
+        "moduli", help="bulk and shear moduli: strain probes (LAMMPS, reference engine) and the stiffness matrix",
+        description="Elastic moduli of a packing. RUN_DIR (a complete run directory of the LAMMPS or the reference "
+        "backend): the final state is quenched at fixed cell, strained by +-EPS (and +-EPS/2) in each of the 6 "
+        "Voigt components and quenched again, on the run's engine (LAMMPS: one process per probe; the reference "
+        "engine: the probes shared among the processes); the stiffness tensor is the central difference of the "
+        "stresses. Beside it the stiffness-matrix (Hessian) route on the same quenched packing (runs of other "
+        "backends: --route hessian). ATOMS --contacts LOCAL --mu MU: the stiffness route alone on dumps. Prints a "
+        "table; --json writes everything.")
     m.add_argument("input", metavar="RUN_DIR|ATOMS", help="run directory, or atom dump (text or .gz)")
     m.add_argument("--json", metavar="OUT", help="write the results as JSON ('-': standard output, no table)")
     m.add_argument("--strain", type=_Strain(), default=DEFAULT_STRAIN, action=_Given, metavar="EPS",
@@ -138,9 +143,9 @@ def register(sub) -> None:
     m.add_argument("--slide-tol", type=number("--slide-tol"), default=0.01, metavar="TOL",
                    help="a contact is at the Coulomb cap when |F_t| >= (1 - TOL) mu F_n (default 0.01)")
     m.add_argument("--jobs", type=integer("--jobs", 1), default=None, metavar="N",
-                   help="LAMMPS processes at once (default: up to 2)")
+                   help="engine processes at once (default: up to 2)")
     m.add_argument("--workdir", metavar="DIR",
-                   help="keep the probes' LAMMPS inputs, logs and dumps in DIR (default: a temporary directory)")
+                   help="keep the probes' engine inputs, logs and dumps in DIR (default: a temporary directory)")
     m.add_argument("--contacts", metavar="LOCAL", help="dumps: the local contact dump with forces "
                    "(patom1 patom2 dist force p1 p2 p3 p4)")
     m.add_argument("--mu", type=number("--mu"), help="dumps: the friction coefficient")

@@ -1,7 +1,11 @@
-"""Elastic moduli of a run's final packing by strain probes on LAMMPS, and the report
-that sets them beside the stiffness-matrix route (:func:`jamanalysis.moduli.moduli`).
+"""Elastic moduli of a run's final packing by strain probes on the run's engine (LAMMPS or
+the reference engine), and the report that sets them beside the stiffness-matrix route
+(:func:`jamanalysis.moduli.moduli`).
 
-The probes (docs/moduli.md, "Strain probes")
+The probes (docs/moduli.md, "Strain probes"), as the LAMMPS inputs run them; the reference
+engine runs the same steps on its own state file (``python -m
+jamanalysis.backends.reference.probe``, :mod:`jamanalysis.backends.reference.probe`; see
+"The reference engine" below)
 
 1. *Base.* The final stage's ``state.restart`` (atoms, cell, velocities, spins and the
    tangential contact history) is read by LAMMPS, the cell made triclinic
@@ -54,6 +58,21 @@ or the reverse, and the contacts made or lost.
 
 The probes run in ``jobs`` LAMMPS processes at once, one process per probe, each tied to
 this process (:class:`jamanalysis.backends.process.EngineProcess`).
+
+The reference engine. A run of the ``reference`` backend keeps its final state as the
+engine's ``state.restart`` (an ``.npz`` archive: particles, cell, tangential histories),
+which LAMMPS cannot read; its probes run on the engine itself, with the same steps,
+tolerances and records: the base quench (``fix nve/sphere`` + ``fix viscous`` + ``fix
+viscous/sphere`` at fixed cell, stopped as ``fix halt`` every 10 steps; each tolerance
+level from a run's set-up), the strain as ``change_box ... remap`` (h → F h about the
+cell's lower corner, fractional coordinates kept), the affine step as a kernel that
+advances every touching pair's history by its relative tangential velocity in the field
+v = ((F − I)/T) x with the spin of its rotation part over T = :data:`STEP_DT` (projected on
+the tangent plane and capped as the pair loop does: LAMMPS's ``run 1`` with ``fix deform
+... remap v``), the stress the contact virial / V. The engine reads a state exactly
+(loading and continuing is bit for bit the same as continuing in memory), so one process
+runs several probes, each from the saved base: ``jobs`` processes at once share the 24
+probes, each on one Numba thread.
 """
 
 from __future__ import annotations
@@ -71,8 +90,9 @@ import numpy as np
 
 from jamanalysis.errors import BackendError, InputError, ParameterError
 
-__all__ = ["DAMPING", "FORCE_TOL", "TIGHTEN", "MAX_STEPS", "DEFAULT_STRAIN", "STEP_DT", "ROUTES", "RunState",
-           "locate", "strain_probes", "probe_moduli", "hessian_section", "dumps_moduli", "isotropic_moduli"]
+__all__ = ["DAMPING", "FORCE_TOL", "TIGHTEN", "MAX_STEPS", "DEFAULT_STRAIN", "STEP_DT", "ROUTES", "PROBE_BACKENDS",
+           "RunState", "locate", "strain_probes", "probe_moduli", "hessian_section", "dumps_moduli",
+           "isotropic_moduli"]
 
 #: Viscous damping γ of the quench (``fix viscous`` and ``fix viscous/sphere``), m/τ.
 DAMPING = 0.1
@@ -87,6 +107,9 @@ MAX_STEPS = 400_000
 DEFAULT_STRAIN = 1e-6
 #: The routes of :func:`probe_moduli`.
 ROUTES = ("both", "probe", "hessian")
+#: The backends whose run directories the strain probes read (a run without a backend
+#: name is a LAMMPS run).
+PROBE_BACKENDS = ("lammps", "reference")
 
 _VOIGT = ("xx", "yy", "zz", "yz", "xz", "xy")
 _VOIGT_INDEX = ((0, 0), (1, 1), (2, 2), (1, 2), (0, 2), (0, 1))
@@ -138,7 +161,7 @@ class RunState:
 
     path: Path
     backend: str | None
-    state: Path | None           # the final stage's LAMMPS restart
+    state: Path | None           # the final stage's restart (LAMMPS's, or the reference engine's .npz)
     atoms: Path                  # final/atoms.dump
     contacts: Path               # final/contacts.dump
     mu: float
@@ -155,7 +178,10 @@ def locate(run_dir: str | os.PathLike, *, need_state: bool = True) -> RunState:
     ------
     InputError
         Not a run directory, a run that is not complete, no final dumps, or (with
-        ``need_state``) a final stage without a LAMMPS restart.
+        ``need_state``) a final stage without a restart.
+    ParameterError
+        ``route``: with ``need_state``, a run of a backend the probes do not run on
+        (:data:`PROBE_BACKENDS`; the stiffness route needs no engine).
     """
     from jamanalysis.runs.rundir import RunDir
 
@@ -188,9 +214,10 @@ def locate(run_dir: str | os.PathLike, *, need_state: bool = True) -> RunState:
         state = p if p.is_file() else None
     backend = m.backend_name
     if need_state:
-        if backend not in (None, "lammps"):
-            raise InputError(rd.path, f"strain probes read the final LAMMPS restart; this run's backend is "
-                                      f"{backend!r} (use the stiffness route)")
+        if backend is not None and backend not in PROBE_BACKENDS:
+            raise ParameterError("route", f"strain probes run on the LAMMPS and reference engines, not on this "
+                                          f"run's backend {backend!r} ({rd.path}): choose the stiffness route, "
+                                          f"hessian")
         if state is None:
             raise InputError(rd.path, f"no restart of the final stage {m.final_stage!r} (stages/NN-NAME/state.restart)")
     return RunState(path=rd.path, backend=backend, state=state, atoms=rd.final_atoms, contacts=rd.final_contacts,
@@ -356,12 +383,22 @@ def _parse(line: str) -> dict | None:
     return out
 
 
-def _run_engine(argv: list[str], cwd: Path, name: str, timeout: float | None, on_record, label: str) -> list[dict]:
+@dataclass
+class _Job:
+    """One engine process: its command line (run in the work folder), environment,
+    name in messages, and the input file it reads."""
+
+    argv: list[str]
+    env: dict | None
+    label: str
+    input: str
+
+
+def _run_engine(job: _Job, cwd: Path, timeout: float | None, on_record, engine: str) -> list[dict]:
     from jamanalysis.backends.process import EngineProcess
 
     records = []
-    with EngineProcess(argv + ["-in", f"{name}.in", "-log", f"{name}.log", "-echo", "none", "-nocite"], cwd,
-                       timeout=timeout, label="LAMMPS", where=f"({label})") as eng:
+    with EngineProcess(job.argv, cwd, env=job.env, timeout=timeout, label=engine, where=f"({job.label})") as eng:
         while True:
             line = eng.readline(wait=1.0)
             if line is None:
@@ -372,8 +409,94 @@ def _run_engine(argv: list[str], cwd: Path, name: str, timeout: float | None, on
                 on_record(rec)
         rc = eng.close()
         if rc != 0 or eng.errors:
-            raise eng.failure(f"LAMMPS failed ({label}; input {cwd / (name + '.in')})")
+            raise eng.failure(f"{engine} failed ({job.label}; input {cwd / job.input})")
     return records
+
+
+class _LammpsProbes:
+    """The probes as LAMMPS inputs (module docstring), one process per probe."""
+
+    backend = "lammps"
+    engine = "LAMMPS"
+    method = "fix nve/sphere + fix viscous + fix viscous/sphere at fixed cell, stopped by fix halt"
+
+    def __init__(self, argv: list[str]):
+        self.argv = list(argv)
+
+    def _job(self, name: str, label: str) -> _Job:
+        return _Job(self.argv + ["-in", f"{name}.in", "-log", f"{name}.log", "-echo", "none", "-nocite"], None,
+                    label, f"{name}.in")
+
+    def base(self, work: Path, run: RunState, damping, tols, max_steps) -> _Job:
+        from jamanalysis._util import atomic_copy, atomic_write_text
+
+        atomic_copy(run.state, work / "final.restart")
+        atomic_write_text(work / "base.in", _base_input("final.restart", run.dt, damping, tols, max_steps))
+        return self._job("base", "base quench")
+
+    def probes(self, work: Path, run: RunState, probes, base: dict, damping, tols, max_steps, jobs) -> list[_Job]:
+        from jamanalysis._util import atomic_write_text
+
+        out = []
+        for p in probes:
+            atomic_write_text(work / f"{p.directory}.in", _probe_input(p, base, run.dt, damping, tols, max_steps))
+            out.append(self._job(p.directory, f"probe {p.label}"))
+        return out
+
+
+class _ReferenceProbes:
+    """The probes on the reference engine (module docstring): probe files of
+    :mod:`jamanalysis.backends.reference.probe`, the probes shared among ``jobs``
+    processes of one Numba thread each."""
+
+    backend = "reference"
+    engine = "reference engine"
+    method = ("nve/sphere + viscous drag on forces and torques (fix viscous, fix viscous/sphere) at fixed cell, "
+              "stopped as fix halt (reference engine)")
+
+    def __init__(self, python: str | None = None):
+        from jamanalysis.backends.reference.backend import ReferenceProfile
+
+        self.profile = ReferenceProfile(python=python)
+        if not self.profile.is_available():
+            raise BackendError("the reference engine needs numba (pip install 'jamanalysis[reference]')")
+        self.env = self.profile.environment(1)
+
+    def _write(self, work: Path, name: str, state: str, runs: list[dict], damping, tols, max_steps) -> str:
+        import json
+
+        from jamanalysis._util import atomic_write_text
+
+        spec = {"format": "jamanalysis-reference-probe/1", "state": state, "threads": 1,
+                "damping": float(damping), "tolerances": [float(t) for t in tols], "max_steps": int(max_steps),
+                "halt_every": 10, "step_time": STEP_DT, "runs": runs}
+        atomic_write_text(work / f"{name}.json", json.dumps(spec, indent=1) + "\n")
+        return f"{name}.json"
+
+    def _job(self, name: str, label: str) -> _Job:
+        return _Job([self.profile.python, "-m", "jamanalysis.backends.reference.probe", name], self.env, label, name)
+
+    def base(self, work: Path, run: RunState, damping, tols, max_steps) -> _Job:
+        from jamanalysis._util import atomic_copy
+
+        atomic_copy(run.state, work / "final.restart")
+        name = self._write(work, "base", "final.restart",
+                           [{"label": "base", "directory": "base", "save": "base.restart"}], damping, tols, max_steps)
+        return self._job(name, "base quench")
+
+    def probes(self, work: Path, run: RunState, probes, base: dict, damping, tols, max_steps, jobs) -> list[_Job]:
+        out = []
+        for k in range(min(jobs, len(probes))):
+            group = probes[k::jobs]
+            runs = []
+            for p in group:
+                a, c = _VOIGT_INDEX[_VOIGT.index(p.component)]
+                F = np.eye(3)
+                F[a, c] += p.strain
+                runs.append({"label": p.label, "directory": p.directory, "deformation": F.tolist()})
+            name = self._write(work, f"probes-{k + 1}", "base.restart", runs, damping, tols, max_steps)
+            out.append(self._job(name, f"probes {', '.join(p.label for p in group)}"))
+        return out
 
 
 # ----------------------------------------------------------------------------- the probes
@@ -436,34 +559,38 @@ def strain_probes(run_dir: str | os.PathLike, *, strain: float = DEFAULT_STRAIN,
                   max_steps: int = MAX_STEPS, workdir: str | os.PathLike | None = None,
                   progress: Callable[[str], None] | None = None, timeout: float | None = None,
                   lmp: list[str] | None = None) -> dict:
-    """Strain probes of a run directory's final state on LAMMPS (module docstring).
+    """Strain probes of a run directory's final state on its engine, LAMMPS or the
+    reference engine (module docstring).
 
     Parameters
     ----------
     run_dir
-        A complete run directory of the LAMMPS backend.
+        A complete run directory of the LAMMPS or the reference backend.
     strain
         ε, the amplitude of each strain component (the linearity check adds ε/2).
     damping
-        γ of ``fix viscous`` and ``fix viscous/sphere`` during every quench.
+        γ of ``fix viscous`` and ``fix viscous/sphere`` (or the reference engine's same
+        drag) during every quench.
     force_tol
         Quench tolerance: largest |F_i| and |T_i|/R_i below ``force_tol`` ⟨F_n⟩, then
         ``force_tol / TIGHTEN`` for the stress used and the noise measurement.
     slide_tol
         A contact is at the Coulomb cap when |F_t| ≥ (1 − ``slide_tol``) μ F_n.
     jobs
-        LAMMPS processes at once (default: min(2, CPUs)).
+        Engine processes at once (default: min(2, CPUs)): LAMMPS, one per probe; the
+        reference engine, the probes shared among them.
     max_steps
         Most time steps of one quench level.
     workdir
-        Where the LAMMPS inputs, logs, dumps and the base restart are written (kept); by
+        Where the engine inputs, logs, dumps and the base restart are written (kept); by
         default a temporary directory, removed afterwards.
     progress
         Receives one line per finished relaxation.
     timeout
-        Wall-clock limit of each LAMMPS process, seconds.
+        Wall-clock limit of each engine process, seconds.
     lmp
-        The argv prefix of LAMMPS (default: :class:`jamanalysis.backends.lammps.LammpsProfile`).
+        The argv prefix of LAMMPS (default: :class:`jamanalysis.backends.lammps.LammpsProfile`);
+        not used for a run of the reference backend.
 
     Returns
     -------
@@ -477,7 +604,8 @@ def strain_probes(run_dir: str | os.PathLike, *, strain: float = DEFAULT_STRAIN,
         ``one_sided``, ``stress_check`` (virial against dumps), ``quench`` (method,
         tolerances, steps, measured noise), ``sliding`` (contacts at the cap, made, lost,
         per probe), ``probes`` (per probe: strain, steps, residuals, stresses), ``base``
-        (paths of the relaxed base's dumps, while ``workdir`` exists), ``timings``,
+        (paths of the relaxed base's dumps, while ``workdir`` exists), ``backend`` (the
+        engine that ran the probes: ``"lammps"`` or ``"reference"``), ``timings``,
         ``notes``.
 
     Raises
@@ -485,12 +613,11 @@ def strain_probes(run_dir: str | os.PathLike, *, strain: float = DEFAULT_STRAIN,
     InputError
         A run directory that cannot be probed (:func:`locate`).
     ParameterError
-        A bad strain, damping, tolerance or job count.
+        A bad strain, damping, tolerance or job count; ``route``: a run of another backend
+        (:data:`PROBE_BACKENDS`).
     BackendError
-        LAMMPS missing or failing.
+        The engine missing or failing.
     """
-    from jamanalysis.backends.lammps import LammpsProfile
-
     _check_strain(strain)
     for name, v in (("damping", damping), ("force_tol", force_tol)):
         if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
@@ -501,9 +628,15 @@ def strain_probes(run_dir: str | os.PathLike, *, strain: float = DEFAULT_STRAIN,
     if int(jobs) != jobs or jobs < 1:
         raise ParameterError("jobs", f"must be a positive integer, not {jobs!r}")
     run = locate(run_dir)
-    argv = list(lmp) if lmp else LammpsProfile().lmp()
-    if not argv:
-        raise BackendError("LAMMPS (lmp) not found: install the lammps wheel or set LAMMPS_COMMAND")
+    if run.backend == "reference":
+        engine = _ReferenceProbes()
+    else:
+        from jamanalysis.backends.lammps import LammpsProfile
+
+        argv = list(lmp) if lmp else LammpsProfile().lmp()
+        if not argv:
+            raise BackendError("LAMMPS (lmp) not found: install the lammps wheel or set LAMMPS_COMMAND")
+        engine = _LammpsProbes(argv)
     say = progress or (lambda _m: None)
     frame0, cont0 = _read_packing(run.atoms, run.contacts)
     fn0 = np.asarray(cont0.fn, dtype=float)
@@ -520,22 +653,17 @@ def strain_probes(run_dir: str | os.PathLike, *, strain: float = DEFAULT_STRAIN,
         work = Path(workdir)
         work.mkdir(parents=True, exist_ok=True)
     try:
-        return _probe_all(run, work, argv, strain, damping, tols, force_tol, fscale, slide_tol, int(jobs),
+        return _probe_all(run, work, engine, strain, damping, tols, force_tol, fscale, slide_tol, int(jobs),
                           int(max_steps), say, timeout, t_start, keep=tmp is None)
     finally:
         if tmp is not None:
             tmp.cleanup()
 
 
-def _probe_all(run: RunState, work: Path, argv, strain, damping, tols, force_tol, fscale, slide_tol, jobs,
+def _probe_all(run: RunState, work: Path, engine, strain, damping, tols, force_tol, fscale, slide_tol, jobs,
                max_steps, say, timeout, t_start, keep: bool) -> dict:
-    from jamanalysis._util import atomic_write_text
-
-    import shutil
-
-    shutil.copyfile(run.state, work / "final.restart")
     (work / "base").mkdir(exist_ok=True)
-    atomic_write_text(work / "base.in", _base_input("final.restart", run.dt, damping, tols, max_steps))
+    job = engine.base(work, run, damping, tols, max_steps)
     t0 = time.perf_counter()
 
     first = {}
@@ -546,18 +674,15 @@ def _probe_all(run: RunState, work: Path, argv, strain, damping, tols, force_tol
             say(f"base relaxed at fixed cell: {rec['step'] - first['step']} steps, residual force "
                 f"{rec['res']:.2e}, pressure {-np.trace(_stress(rec)) / 3:.6g}")
 
-    base_recs = _run_engine(argv, work, "base", timeout, on_base, "base quench")
+    base_recs = _run_engine(job, work, timeout, on_base, engine.engine)
     t_base = time.perf_counter() - t0
     base = {r["level"]: r for r in base_recs}
     if len(tols) not in base:
-        raise BackendError(f"LAMMPS ended the base quench without its stress (see {work / 'base.log'})")
-    sigma0 = _stress(base[len(tols)])
+        raise BackendError(f"{engine.engine} ended the base quench without its stress (see {work})")
     probes = [_Probe(c, s, h, s * h * strain) for h in (1.0, 0.5) for c in _VOIGT for s in (1, -1)]
     for p in probes:
         (work / p.directory / "affine").mkdir(parents=True, exist_ok=True)
-        atomic_write_text(work / f"{p.directory}.in", _probe_input(p, base[len(tols)], run.dt, damping, tols,
-                                                                    max_steps))
-    pending = list(reversed(probes))
+    pending = list(reversed(engine.probes(work, run, probes, base[len(tols)], damping, tols, max_steps, jobs)))
     results: dict[str, dict] = {}
     errors: list[BaseException] = []
     lock = threading.Lock()
@@ -575,16 +700,16 @@ def _probe_all(run: RunState, work: Path, argv, strain, damping, tols, force_tol
             with lock:
                 if errors or not pending:
                     return
-                p = pending.pop()
+                job = pending.pop()
             try:
-                _run_engine(argv, work, p.directory, timeout, on_probe, f"probe {p.label}")
+                _run_engine(job, work, timeout, on_probe, engine.engine)
             except BaseException as e:  # reported by the caller's thread
                 with lock:
                     errors.append(e)
                 return
 
     t0 = time.perf_counter()
-    threads = [threading.Thread(target=worker, daemon=True) for _ in range(min(jobs, len(probes)))]
+    threads = [threading.Thread(target=worker, daemon=True) for _ in range(min(jobs, len(pending)))]
     for t in threads:
         t.start()
     for t in threads:
@@ -594,10 +719,11 @@ def _probe_all(run: RunState, work: Path, argv, strain, damping, tols, force_tol
         raise errors[0]
     missing = [p.label for p in probes if len(tols) not in results.get(p.label, {})]
     if missing:
-        raise BackendError(f"LAMMPS gave no relaxed stress for the probes {', '.join(missing)} (see {work})")
+        raise BackendError(f"{engine.engine} gave no relaxed stress for the probes {', '.join(missing)} "
+                           f"(see {work})")
 
-    return _analyse(run, work, probes, base, results, strain, damping, tols, force_tol, fscale, slide_tol, jobs,
-                    max_steps, keep, {"base_seconds": t_base, "probe_seconds": t_probes, "jobs": jobs,
+    return _analyse(run, work, engine, probes, base, results, strain, damping, tols, force_tol, fscale, slide_tol,
+                    jobs, max_steps, keep, {"base_seconds": t_base, "probe_seconds": t_probes, "jobs": jobs,
                                       "total_seconds": time.perf_counter() - t_start})
 
 
@@ -610,7 +736,7 @@ def _dump_stress(frame, cont) -> np.ndarray:
     return -0.5 * (S + S.T) / float(frame.box.volume)
 
 
-def _analyse(run, work, probes, base, results, strain, damping, tols, force_tol, fscale, slide_tol, jobs,
+def _analyse(run, work, engine, probes, base, results, strain, damping, tols, force_tol, fscale, slide_tol, jobs,
              max_steps, keep, timings) -> dict:
     L = len(tols)
     notes = []
@@ -717,7 +843,7 @@ def _analyse(run, work, probes, base, results, strain, damping, tols, force_tol,
         "strain": strain, "sigma0": _voigt(sigma0), "pressure": float(-np.trace(sigma0) / 3.0),
         "linearity": linearity, "one_sided": sided, "stress_check": stress_check,
         "quench": {
-            "method": "fix nve/sphere + fix viscous + fix viscous/sphere at fixed cell, stopped by fix halt",
+            "method": engine.method,
             "damping": damping, "force_tol": force_tol, "force_scale": fscale,
             "force_tolerances": list(tols), "tighten": TIGHTEN, "max_steps": max_steps,
             "stress_noise": noise, "target_noise": target, "noise_over_target": worst / target if target else None,
@@ -731,7 +857,7 @@ def _analyse(run, work, probes, base, results, strain, damping, tols, force_tol,
         "sliding": sliding, "probes": rows,
         "base": {"atoms": str(work / "base" / "atoms.dump"), "contacts": str(work / "base" / "contacts.dump"),
                  "kept": keep},
-        "timings": timings, "notes": notes, "run": run,
+        "backend": engine.backend, "timings": timings, "notes": notes, "run": run,
     }
 
 
@@ -864,7 +990,8 @@ def probe_moduli(run_dir: str | os.PathLike, *, route: str = "both", strain: flo
     say = progress or (lambda _m: None)
     run = locate(run_dir, need_state=route != "hessian")
     notes: list[str] = []
-    extra: dict = {"run_dir": str(run.path)}
+    # the run's backend, and the engine that ran the probes (None: no probes)
+    extra: dict = {"run_dir": str(run.path), "backend": run.backend, "probe_backend": None}
     probe = hess = None
     t0 = time.perf_counter()
     if route == "hessian":
@@ -887,6 +1014,7 @@ def probe_moduli(run_dir: str | os.PathLike, *, route: str = "both", strain: flo
             else:
                 extra["Z"] = _z_of(frame, cont, run.mu, run.kt)
         notes += probe.pop("notes")
+        extra["probe_backend"] = probe.pop("backend")
         probe.pop("run")
         probe.pop("base")
         extra["timings"] = probe.pop("timings")
