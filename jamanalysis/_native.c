@@ -401,7 +401,128 @@ newlines(PyObject *self, PyObject *args)
     return Py_BuildValue("nn", pos, count);
 }
 
+/* Fabric sums over the contacts, all of them (set 0) and those of keep (set 1), in one
+ * pass each with no per-contact arrays (numpy needs six (M,) products and a copy of them
+ * for the subset).
+ *
+ * nn_sums(rij, keep, out) : out (2, 6) = sum of n_a n_b (xx yy zz xy xz yz), n = r/|r|;
+ *     keep (M,) uint8 or empty (set 1 = set 0).
+ * weighted_sums(rij, fn, ft, keep, alpha, m, out) : out (2, 3, 6) = sums of n n w |r|,
+ *     n n w fn, n n w ft with w = 1 / (m_s (1 + alpha_s . nn)) per set s; fn, ft (M,) or
+ *     empty (their sums left 0); alpha (2, 6) with the off-diagonal terms doubled.
+ * Sums are taken in blocks of 512 contacts, then over the blocks.
+ */
+static void
+unit_products(const double *r3, double *nn, double *len)
+{
+    double x = r3[0], y = r3[1], z = r3[2];
+    double r2 = x * x + y * y + z * z;
+    double r = sqrt(r2);
+    double ix = x / r, iy = y / r, iz = z / r;
+    nn[0] = ix * ix; nn[1] = iy * iy; nn[2] = iz * iz;
+    nn[3] = ix * iy; nn[4] = ix * iz; nn[5] = iy * iz;
+    *len = r;
+}
+
+static PyObject *
+nn_sums(PyObject *self, PyObject *args)
+{
+    PyObject *orij, *okeep, *oout;
+    if (!PyArg_ParseTuple(args, "OOO", &orij, &okeep, &oout))
+        return NULL;
+    Py_buffer br, bk, bo;
+    if (get_buf(orij, &br, 0, 0, "rij") < 0) return NULL;
+    Py_ssize_t m = br.len / 24;
+    if (get_buf(okeep, &bk, 0, 0, "keep") < 0) { PyBuffer_Release(&br); return NULL; }
+    if (get_buf(oout, &bo, 1, 96, "out") < 0) { PyBuffer_Release(&br); PyBuffer_Release(&bk); return NULL; }
+    const double *rij = br.buf;
+    const uint8_t *keep = bk.len >= m ? bk.buf : NULL;
+    double *out = bo.buf;
+    double tot[2][6] = {{0}}, blk[2][6];
+    Py_BEGIN_ALLOW_THREADS
+    for (Py_ssize_t a = 0; a < m; a += 512) {
+        Py_ssize_t b = a + 512 < m ? a + 512 : m;
+        memset(blk, 0, sizeof(blk));
+        for (Py_ssize_t k = a; k < b; k++) {
+            double nn[6], r;
+            unit_products(rij + 3 * k, nn, &r);
+            int in = keep ? keep[k] != 0 : 1;
+            for (int c = 0; c < 6; c++) {
+                blk[0][c] += nn[c];
+                if (in) blk[1][c] += nn[c];
+            }
+        }
+        for (int s = 0; s < 2; s++)
+            for (int c = 0; c < 6; c++) tot[s][c] += blk[s][c];
+    }
+    Py_END_ALLOW_THREADS
+    memcpy(out, tot, sizeof(tot));
+    PyBuffer_Release(&br); PyBuffer_Release(&bk); PyBuffer_Release(&bo);
+    Py_RETURN_NONE;
+}
+
+static PyObject *
+weighted_sums(PyObject *self, PyObject *args)
+{
+    PyObject *o[7];
+    if (!PyArg_ParseTuple(args, "OOOOOOO", &o[0], &o[1], &o[2], &o[3], &o[4], &o[5], &o[6]))
+        return NULL;
+    Py_buffer b[7];
+    int nb = 0;
+    PyObject *res = NULL;
+    if (get_buf(o[0], &b[0], 0, 0, "rij") < 0) goto out;
+    nb++;
+    Py_ssize_t m = b[0].len / 24;
+    const char *names[7] = {"rij", "fn", "ft", "keep", "alpha", "m", "out"};
+    Py_ssize_t need[7] = {0, 0, 0, 0, 96, 16, 288};
+    for (int k = 1; k < 7; k++) {
+        if (get_buf(o[k], &b[k], k == 6, need[k], names[k]) < 0) goto out;
+        nb++;
+    }
+    const double *rij = b[0].buf;
+    const double *fn = b[1].len >= 8 * m && m ? b[1].buf : NULL;
+    const double *ft = b[2].len >= 8 * m && m ? b[2].buf : NULL;
+    const uint8_t *keep = b[3].len >= m && m ? b[3].buf : NULL;
+    const double *alpha = b[4].buf, *mm = b[5].buf;
+    double *outp = b[6].buf;
+    double tot[2][3][6] = {{{0}}}, blk[2][3][6];
+    Py_BEGIN_ALLOW_THREADS
+    for (Py_ssize_t a = 0; a < m; a += 512) {
+        Py_ssize_t e = a + 512 < m ? a + 512 : m;
+        memset(blk, 0, sizeof(blk));
+        for (Py_ssize_t k = a; k < e; k++) {
+            double nn[6], r;
+            unit_products(rij + 3 * k, nn, &r);
+            int in = keep ? keep[k] != 0 : 1;
+            for (int s = 0; s < 2; s++) {
+                if (s == 1 && !in) break;
+                double q = 0.0;
+                for (int c = 0; c < 6; c++) q += alpha[6 * s + c] * nn[c];
+                double w = 1.0 / (mm[s] * (1.0 + q));
+                double wr = w * r, wn = fn ? w * fn[k] : 0.0, wt = ft ? w * ft[k] : 0.0;
+                for (int c = 0; c < 6; c++) {
+                    blk[s][0][c] += nn[c] * wr;
+                    blk[s][1][c] += nn[c] * wn;
+                    blk[s][2][c] += nn[c] * wt;
+                }
+            }
+        }
+        for (int s = 0; s < 2; s++)
+            for (int v = 0; v < 3; v++)
+                for (int c = 0; c < 6; c++) tot[s][v][c] += blk[s][v][c];
+    }
+    Py_END_ALLOW_THREADS
+    memcpy(outp, tot, sizeof(tot));
+    res = Py_None;
+    Py_INCREF(res);
+out:
+    for (int k = 0; k < nb; k++) PyBuffer_Release(&b[k]);
+    return res;
+}
+
 static PyMethodDef methods[] = {
+    {"nn_sums", nn_sums, METH_VARARGS, "Sums of n n over all contacts and a subset."},
+    {"weighted_sums", weighted_sums, METH_VARARGS, "Weighted fabric sums over all contacts and a subset."},
     {"newlines", newlines, METH_VARARGS, "Offset past the need-th newline of buf[pos:end], and the count."},
     {"pairs", pairs, METH_VARARGS, "Pairs within contact distance (+ band), by cell lists."},
     {"peel", peel, METH_VARARGS, "Iterated removal of particles with fewer than kmin contacts."},

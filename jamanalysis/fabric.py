@@ -170,6 +170,9 @@ def fabric_records(contacts: Contacts, keep: np.ndarray) -> tuple[dict, dict]:
     if contacts.n == 0:
         empty = _record(fabric_tensors(contacts.rij), 0)
         return empty, copy.deepcopy(empty)
+    mod = _native()
+    if mod is not None:
+        return _records_native(mod, contacts.rij, fn, ft, np.asarray(keep, dtype=bool))
     r, nn = _products(np.asarray(contacts.rij, dtype=np.float64))
     everything = _record(_tensors(nn, r, fn, ft), contacts.n)
     keep = np.asarray(keep, dtype=bool)
@@ -182,6 +185,53 @@ def fabric_records(contacts: Contacts, keep: np.ndarray) -> tuple[dict, dict]:
     return everything, kept
 
 
+def _native():
+    try:
+        from . import _native as mod
+    except ImportError:  # installed without the compiled kernels
+        return None
+    return mod
+
+
+def _records_native(mod, rij, fn, ft, keep: np.ndarray) -> tuple[dict, dict]:
+    """:func:`fabric_records` by the compiled sums (jamanalysis._native): the same tensors
+    in two passes over the contacts, without the (6, M) products and their subset's copy
+    (0.1 s of the 1.2 M contacts of a 409,600-particle frame). Sums in blocks of 512."""
+    rij = np.ascontiguousarray(rij, dtype=np.float64)
+    k8 = np.ascontiguousarray(keep).view(np.uint8)
+    m = np.array([rij.shape[0], int(np.count_nonzero(keep))], dtype=np.float64)
+    s1 = np.zeros((2, 6))
+    mod.nn_sums(rij, k8, s1)
+    alpha = np.zeros((2, 6))
+    phis = []
+    for s in range(2):
+        phi = _full(s1[s] / m[s]) if m[s] else None
+        phis.append(phi)
+        if phi is not None:
+            alpha[s] = 7.5 * _dev(phi)[_ROWS, _COLS] * _TWICE
+    sums = np.zeros((2, 3, 6))
+    empty = np.zeros(0)
+    mod.weighted_sums(rij, empty if fn is None else np.ascontiguousarray(fn, dtype=np.float64),
+                      empty if ft is None else np.ascontiguousarray(ft, dtype=np.float64), k8, alpha,
+                      np.maximum(m, 1.0), sums)
+    recs = []
+    for s in range(2):
+        out: dict[str, np.ndarray | None] = {"second_moment": None, **{k: None for k in FABRIC_KEYS}}
+        if phis[s] is not None:
+            out["second_moment"] = phis[s]
+            out["contact"] = 7.5 * _dev(phis[s])
+            d = _full(sums[s, 0])
+            out["branch"] = _normalised(d, np.trace(d), 7.5)
+            if fn is not None:
+                big_n = _full(sums[s, 1])
+                tr_n = np.trace(big_n)
+                out["force_normal"] = _normalised(big_n, tr_n, 7.5)
+                if ft is not None:
+                    out["force_tangential"] = _normalised(_full(sums[s, 2]), tr_n, 5.0)
+        recs.append(_record(out, int(m[s])))
+    return recs[0], recs[1]
+
+
 def fabric_record(contacts: Contacts, keep: np.ndarray | None = None) -> dict:
     """The fabric of ``contacts`` (``keep``: of the contacts of that mask only).
 
@@ -192,6 +242,13 @@ def fabric_record(contacts: Contacts, keep: np.ndarray | None = None) -> dict:
         ``second_moment`` as 6-lists (xx, yy, zz, xy, xz, yz) or None (no forces, no
         contacts), ``anisotropy`` {the four tensors' sqrt(3/2 a : a)} and ``n_contacts``.
     """
+    mod = _native()
+    if mod is not None and contacts.n:  # the same sums as fabric_records, to the last bit
+        mask = np.ones(contacts.n, dtype=bool) if keep is None else np.asarray(keep, dtype=bool)
+        fn = ft = None
+        if contacts.has_forces:
+            fn, ft = contacts.fn, contacts.ft_magnitude
+        return _records_native(mod, contacts.rij, fn, ft, mask)[1]
     rij = contacts.rij if keep is None else contacts.rij[keep]
     fn = ft = None
     if contacts.has_forces:

@@ -241,3 +241,33 @@ def test_newline_scan_equals_numpy(native):
         want = (pos + int(nl[need - 1]) + 1, need) if 0 < need <= nl.size else (end if need else pos, min(need, nl.size))
         assert native.newlines(buf, pos, end, need) == want
         assert _lines._nth_newline(buf, pos, end, need) == want
+
+
+@pytest.mark.parametrize("forces", ["none", "normal", "both"])
+@pytest.mark.parametrize("subset", ["all", "most", "none"])
+def test_fabric_sums_equal_the_numpy_tensors(native, forces, subset):
+    from jamanalysis import fabric
+
+    rng = np.random.default_rng({"none": 1, "normal": 2, "both": 3}[forces])
+    m = 5000
+    rij = rng.normal(size=(m, 3)) * [1.0, 0.8, 1.3]  # anisotropic directions
+    rij *= rng.uniform(0.9, 1.1, (m, 1)) / np.linalg.norm(rij, axis=1, keepdims=True)
+    fn = rng.exponential(size=m) * (1 + rij[:, 2] ** 2) if forces != "none" else None
+    ft = rng.exponential(size=m) * 0.2 if forces == "both" else None
+    keep = {"all": np.ones(m, bool), "most": rng.random(m) < 0.8, "none": np.zeros(m, bool)}[subset]
+    got = fabric._records_native(native, rij, fn, ft, keep)
+    r, nn = fabric._products(rij)
+    want = (fabric._record(fabric._tensors(nn, r, fn, ft), m),
+            fabric._record(fabric._tensors(nn[:, keep], r[keep], None if fn is None else fn[keep],
+                                           None if ft is None else ft[keep]), int(keep.sum())))
+    for g, w in zip(got, want):
+        assert g["n_contacts"] == w["n_contacts"]
+        for key in (*fabric.FABRIC_KEYS, "second_moment"):
+            if w[key] is None:
+                assert g[key] is None, key
+            else:
+                np.testing.assert_allclose(g[key], w[key], rtol=0, atol=1e-12 * max(np.abs(w[key]).max(), 1e-300))
+        for key, v in w["anisotropy"].items():
+            assert (g["anisotropy"][key] is None) == (v is None)
+            if v is not None:
+                assert abs(g["anisotropy"][key] - v) <= 1e-12 * max(v, 1e-300)
