@@ -42,26 +42,10 @@ typedef struct {
     const double *h;
     double band;
     int64_t x0, x1;
-    int64_t *oi, *oj;
+    int64_t *oi, *oj;      /* this slab's region of the output */
     double *od;
-    Py_ssize_t size, cap;
-    int failed;
+    Py_ssize_t size, cap;  /* pairs found (all counted), room in the region */
 } slab_job;
-
-static int
-grow(slab_job *J)
-{
-    Py_ssize_t cap = J->cap ? 2 * J->cap : 4096;
-    int64_t *i = realloc(J->oi, sizeof(int64_t) * cap);
-    if (i) J->oi = i;
-    int64_t *j = realloc(J->oj, sizeof(int64_t) * cap);
-    if (j) J->oj = j;
-    double *d = realloc(J->od, sizeof(double) * 3 * cap);
-    if (d) J->od = d;
-    if (!i || !j || !d) return -1;
-    J->cap = cap;
-    return 0;
-}
 
 static void *
 search_slabs(void *arg)
@@ -105,11 +89,8 @@ search_slabs(void *arg)
                     double r = A[6] + B[6] + J->band;
                     double d2 = dx * dx + dy * dy + dz * dz;
                     if (d2 < r * r) {
-                        if (J->size == J->cap && grow(J) < 0) {
-                            J->failed = 1;
-                            return NULL;
-                        }
                         Py_ssize_t f = J->size++;
+                        if (f >= J->cap) continue;  /* counted only: the caller asks again */
                         int64_t ia = order[qa], ib = order[qb];
                         if (ia < ib) {
                             J->oi[f] = ia; J->oj[f] = ib;
@@ -144,8 +125,10 @@ search_slabs(void *arg)
  * threads  int          threads to search with (slabs of cells, balanced by particles);
  *       the pairs come in the same order whatever the number
  *
- * Returns the number of pairs found; when it exceeds cap nothing was written (call again
- * with room for all).
+ * Each slab writes into its share of the output (cap split in proportion to the slabs'
+ * particles), and the shares are closed up at the end. Returns the number of pairs found,
+ * or, when a share was too small, a number larger than cap: the room to call again with
+ * (the output then holds nothing usable).
  */
 static PyObject *
 pairs(PyObject *self, PyObject *args)
@@ -203,8 +186,10 @@ pairs(PyObject *self, PyObject *args)
         PyErr_NoMemory();
         goto done;
     }
-    int failed = 0;
+    int overflow = 0;
     Py_ssize_t found = 0;
+    int64_t *oi = b[9].buf, *oj = b[10].buf;
+    double *od = b[11].buf;
     Py_BEGIN_ALLOW_THREADS
     for (Py_ssize_t p = 0; p < n; p++) {
         int64_t c[3];
@@ -243,6 +228,12 @@ pairs(PyObject *self, PyObject *args)
         slab_job *J = &jobs[njobs++];
         J->sx = sx; J->order = order; J->start = start; J->nc = nc; J->per = per; J->h = h;
         J->band = band; J->x0 = x0; J->x1 = x1;
+        /* its share of the room, in proportion to its particles */
+        Py_ssize_t r0 = n ? (Py_ssize_t)((double)cap * (double)start[x0 * slab] / (double)n) : 0;
+        Py_ssize_t r1 = (t == threads - 1 || !n) ? cap
+                        : (Py_ssize_t)((double)cap * (double)start[x1 * slab] / (double)n);
+        J->oi = oi + r0; J->oj = oj + r0; J->od = od + 3 * r0;
+        J->cap = r1 - r0;
         x0 = x1;
     }
     pthread_t tid[MAX_THREADS];
@@ -255,36 +246,25 @@ pairs(PyObject *self, PyObject *args)
         else search_slabs(&jobs[t]);  /* no thread to be had: here */
     }
     for (int t = 0; t < njobs; t++) {
-        failed |= jobs[t].failed;
+        overflow |= jobs[t].size > jobs[t].cap;
         found += jobs[t].size;
     }
-    if (!failed && found <= cap) {
-        int64_t *oi = b[9].buf, *oj = b[10].buf;
-        double *od = b[11].buf;
+    if (!overflow) {  /* close up the shares, in slab order (each moves left or stays) */
         Py_ssize_t at = 0;
         for (int t = 0; t < njobs; t++) {
             Py_ssize_t m = jobs[t].size;
-            if (m) {
-                memcpy(oi + at, jobs[t].oi, sizeof(int64_t) * m);
-                memcpy(oj + at, jobs[t].oj, sizeof(int64_t) * m);
-                memcpy(od + 3 * at, jobs[t].od, sizeof(double) * 3 * m);
+            if (m && jobs[t].oi != oi + at) {
+                memmove(oi + at, jobs[t].oi, sizeof(int64_t) * m);
+                memmove(oj + at, jobs[t].oj, sizeof(int64_t) * m);
+                memmove(od + 3 * at, jobs[t].od, sizeof(double) * 3 * m);
             }
             at += m;
         }
     }
     Py_END_ALLOW_THREADS
-    if (failed) {
-        PyErr_NoMemory();
-        goto done;
-    }
-    result = PyLong_FromSsize_t(found);
+    result = PyLong_FromSsize_t(overflow ? cap + found + 1 : found);
 done:
     for (int k = 0; k < nb; k++) PyBuffer_Release(&b[k]);
-    for (int t = 0; t < njobs; t++) {
-        free(jobs[t].oi);
-        free(jobs[t].oj);
-        free(jobs[t].od);
-    }
     free(cell);
     free(start);
     free(order);
@@ -418,7 +398,8 @@ unit_products(const double *r3, double *nn, double *len)
     double x = r3[0], y = r3[1], z = r3[2];
     double r2 = x * x + y * y + z * z;
     double r = sqrt(r2);
-    double ix = x / r, iy = y / r, iz = z / r;
+    double inv = 1.0 / r;
+    double ix = x * inv, iy = y * inv, iz = z * inv;
     nn[0] = ix * ix; nn[1] = iy * iy; nn[2] = iz * iz;
     nn[3] = ix * iy; nn[4] = ix * iz; nn[5] = iy * iz;
     *len = r;
@@ -520,7 +501,50 @@ out:
     return res;
 }
 
+/* empty_field(buf, pos, end) -> offset or -1
+ *
+ * The first place in buf[pos:end] where a space-separated line has an empty field: two
+ * spaces in a row, or a line that starts with a space. (A parser given only some columns
+ * checks the count of fields per row, not that each is non-empty.) Blocks of 4 KiB are
+ * tested with a loop the compiler vectorises; a hit is then located byte by byte.
+ */
+static PyObject *
+empty_field(PyObject *self, PyObject *args)
+{
+    PyObject *obj;
+    Py_ssize_t pos, end;
+    if (!PyArg_ParseTuple(args, "Onn", &obj, &pos, &end))
+        return NULL;
+    Py_buffer view;
+    if (PyObject_GetBuffer(obj, &view, PyBUF_SIMPLE) < 0)
+        return NULL;
+    if (end > view.len) end = view.len;
+    if (pos < 0) pos = 0;
+    const unsigned char *p = view.buf;
+    Py_ssize_t hit = -1;
+    Py_BEGIN_ALLOW_THREADS
+    if (pos < end && p[pos] == ' ') hit = pos;
+    for (Py_ssize_t a = pos; hit < 0 && a + 1 < end; a += 4096) {
+        Py_ssize_t b = a + 4096 < end - 1 ? a + 4096 : end - 1;
+        int any = 0;
+        for (Py_ssize_t k = a; k < b; k++)
+            any |= (p[k + 1] == ' ') & ((p[k] == ' ') | (p[k] == '\n'));
+        if (any) {
+            for (Py_ssize_t k = a; k < b; k++) {
+                if (p[k + 1] == ' ' && (p[k] == ' ' || p[k] == '\n')) {
+                    hit = k;
+                    break;
+                }
+            }
+        }
+    }
+    Py_END_ALLOW_THREADS
+    PyBuffer_Release(&view);
+    return PyLong_FromSsize_t(hit);
+}
+
 static PyMethodDef methods[] = {
+    {"empty_field", empty_field, METH_VARARGS, "Offset of the first empty field (two spaces, or a leading one)."},
     {"nn_sums", nn_sums, METH_VARARGS, "Sums of n n over all contacts and a subset."},
     {"weighted_sums", weighted_sums, METH_VARARGS, "Weighted fabric sums over all contacts and a subset."},
     {"newlines", newlines, METH_VARARGS, "Offset past the need-th newline of buf[pos:end], and the count."},

@@ -164,10 +164,20 @@ def test_kernel_reports_the_count_beyond_its_room(native):
     i = np.full(10, -7, dtype=np.int64)
     j = i.copy()
     d = np.zeros((10, 3))
-    found = native.pairs(x, box.to_fractional(x), np.zeros((200, 3)), r, np.ascontiguousarray(box.h),
-                         np.ones(3, dtype=np.int32), np.array([3, 3, 3]), np.zeros(3), np.ones(3), 0.0, i, j, d)
-    assert found == len(_brute(box, x, r)) > 10
-    assert np.all(i == -7)  # nothing written into too little room
+    args = (x, box.to_fractional(x), np.zeros((200, 3)), r, np.ascontiguousarray(box.h),
+            np.ones(3, dtype=np.int32), np.array([3, 3, 3]), np.zeros(3), np.ones(3), 0.0)
+    want = len(_brute(box, x, r))
+    for threads in (1, 3):
+        room = native.pairs(*args, i, j, d, threads)
+        assert room > max(10, want - 1)  # more room asked for
+        for _ in range(5):  # as the caller does: ask again with the room asked for
+            big = [np.empty(room, dtype=np.int64), np.empty(room, dtype=np.int64), np.empty((room, 3))]
+            got = native.pairs(*args, *big, threads)
+            if got <= room:
+                break
+            room = got
+        assert got == want  # then all found
+        assert set(zip(big[0][:got].tolist(), big[1][:got].tolist())) == set(_brute(box, x, r))
 
 
 @pytest.mark.parametrize("boundary", [("pp", "pp", "pp"), ("fm", "pp", "pp")])
@@ -181,12 +191,13 @@ def test_threads_give_the_same_pairs_in_the_same_order(native, boundary):
     nc, lo, span = contacts._cells(f.box, s, 2 * f.radii.max(), f.n)
     out = []
     args = (f.positions, s, wrap, f.radii, np.ascontiguousarray(f.box.h), per.astype(np.int32), nc, lo, span, 0.0)
-    cap = native.pairs(*args, np.empty(0, dtype=np.int64), np.empty(0, dtype=np.int64), np.empty((0, 3)))
+    cap = 2 * native.pairs(*args, np.empty(0, dtype=np.int64), np.empty(0, dtype=np.int64), np.empty((0, 3)))
     assert cap > 10000
     for threads in (1, 2, 3, 7):
         i, j, d = np.empty(cap, dtype=np.int64), np.empty(cap, dtype=np.int64), np.empty((cap, 3))
-        assert native.pairs(*args, i, j, d, threads) == cap
-        out.append((i, j, d))
+        m = native.pairs(*args, i, j, d, threads)
+        assert m <= cap
+        out.append((i[:m], j[:m], d[:m]))
     for i, j, d in out[1:]:
         assert_array_equal(i, out[0][0])
         assert_array_equal(j, out[0][1])

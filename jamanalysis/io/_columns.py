@@ -54,6 +54,14 @@ def _arrow():
     return pa, pacsv
 
 
+def _native():
+    try:
+        from .. import _native as mod
+    except ImportError:  # installed without the compiled kernels
+        return None
+    return mod
+
+
 def _parse_arrow(data, header, usecols, int_cols) -> dict[str, np.ndarray] | None:
     """The columns by pyarrow's CSV reader, or None when it refuses the text (the caller
     then asks pandas, which reads what it can and words the errors)."""
@@ -68,13 +76,19 @@ def _parse_arrow(data, header, usecols, int_cols) -> dict[str, np.ndarray] | Non
     names = list(header.columns)
     include = list(usecols)
     types = {c: pa.int64() if c in int_cols else pa.float64() for c in usecols}
-    # The other columns as strings (no number parsing: +5-20 % on the wide benchmark frame)
-    # whose empty fields are nulls: a row with a value missing between two spaces has its
-    # field count right, and only this shows it (pandas then words the error)
-    for c in names:
-        if c not in types:
-            types[c] = pa.string()
-            include.append(c)
+    # A row with a value missing between two spaces has its field count right: the compiled
+    # scan for an empty field (0.015 s for the 109 MB wide frame) finds it and the others
+    # columns are left unparsed; without the kernels they are read as strings whose empty
+    # fields are nulls (+15 % of the parse). Either way pandas then words the error.
+    native = _native()
+    if native is not None:
+        if native.empty_field(data, 0, len(data)) >= 0:
+            return None
+    else:
+        for c in names:
+            if c not in types:
+                types[c] = pa.string()
+                include.append(c)
     if first.endswith(b" "):
         # LAMMPS's local dumps end each line with a space: an empty last field, which must
         # stay empty (converted to the null type, it rejects a row with one field too many)
