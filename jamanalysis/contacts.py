@@ -274,6 +274,8 @@ def _native():
 def _cells(box: Box, s: np.ndarray, cutoff: float, n: int):
     """Search cells per dimension (each at least ``cutoff`` wide across), the fractional
     range they cover, or None when a periodic dimension holds fewer than three."""
+    if not cutoff > 0.0:  # point particles: no cell size (the k-d tree finds no contact)
+        return None
     widths = box.perpendicular_widths
     per = box.periodic
     lo = np.zeros(3)

@@ -282,3 +282,17 @@ def test_fabric_sums_equal_the_numpy_tensors(native, forces, subset):
             assert (g["anisotropy"][key] is None) == (v is None)
             if v is not None:
                 assert abs(g["anisotropy"][key] - v) <= 1e-12 * max(v, 1e-300)
+
+
+def test_point_particles_and_a_dilute_cell(native):
+    """Radius 0 (no cell size: the k-d tree path, no contacts) and a few particles in a
+    large cell (the cells' number capped; the pairs still all found)."""
+    box = Box.from_lammps(np.zeros(3), np.full(3, 50.0), np.zeros(3), ("pp", "pp", "pp"))
+    x = np.random.default_rng(2).random((40, 3)) * 50.0
+    f = Frame(timestep=0, box=box, ids=np.arange(1, 41), positions=x, radii=np.zeros(40))
+    assert contacts_from_positions(f).n == 0
+    x[1] = x[0] + [0.3, 0.2, -0.1]
+    x[5] = x[4] + [49.5, 0.0, 0.0]  # through the face
+    f = Frame(timestep=0, box=box, ids=np.arange(1, 41), positions=x, radii=np.full(40, 0.5))
+    got = contacts_from_positions(f)
+    assert set(_pairs(got)) == set(_brute(box, x, f.radii)) >= {(0, 1), (4, 5)}
