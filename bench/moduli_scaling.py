@@ -25,14 +25,19 @@ Speed figures (``--speed``, default on): the stiffness route (relaxed K, G: ``mo
 without the dense mode count) on N = ``--big-n`` (2000) packings at P = 1e-2, frictionless
 and μ = 0.2, and the vibrational density of states of an N = ``--dos-n`` (1000) μ = 0.2
 packing with rotations, each on one thread (``OMP_NUM_THREADS=1`` and threadpoolctl);
-wall and CPU time with the load average before and after. Results go to
+wall and CPU time with the load average before and after. The stiffness route is timed
+with the code's sparse LU (one particle's translations held, ``_lu="pinned"``) and, in the
+same run, with the earlier one (the matrix bordered by the translations,
+``_lu="bordered"``), μ = 0.2 pinned once before and once after. ``--speed-only`` times
+only these (no N = ``--n`` packings, no fits); ``--no-dos`` leaves out the density of
+states. Results go to
 ``DIR/moduli_scaling.json`` and the figure to ``DIR/moduli_scaling.png``.
 
 Usage::
 
     nice -n 10 .venv/bin/python bench/moduli_scaling.py --out DIR [--n 300] [--seeds 1,2]
         [--pressures 1e-1,3e-2,1e-2,3e-3,1e-3] [--mus 0,0.2] [--sliding slip] [--jobs 2]
-        [--max-time 2e4] [--no-speed] [--big-n 2000] [--dos-n 1000]
+        [--max-time 2e4] [--no-speed | --speed-only] [--no-dos] [--big-n 2000] [--dos-n 1000]
 """
 
 from __future__ import annotations
@@ -292,17 +297,22 @@ def timed(fn):
     return out, time.perf_counter() - w, time.process_time() - c, before, os.getloadavg()
 
 
-def speed(recs: dict) -> list[dict]:
+def speed(recs: dict, dos: bool = True) -> list[dict]:
     from threadpoolctl import threadpool_info, threadpool_limits
 
     from jamanalysis.moduli import moduli, vibrational_dos
 
     out = []
-    for key, what in (("big0", "stiffness route, relaxed K and G (no mode count)"),
-                      ("big02", "stiffness route, relaxed K and G (no mode count)"),
-                      ("dos", "vibrational density of states (dense eig, rotations)")):
+    # the stiffness route with the sparse LU of the code ("pinned") and, for comparison in
+    # the same run, the earlier one ("bordered"); then the pinned one again
+    for key, what, lu in (("big0", "stiffness route, relaxed K and G (no mode count)", "pinned"),
+                          ("big0", "stiffness route, relaxed K and G (no mode count)", "bordered"),
+                          ("big02", "stiffness route, relaxed K and G (no mode count)", "pinned"),
+                          ("big02", "stiffness route, relaxed K and G (no mode count)", "bordered"),
+                          ("big02", "stiffness route, relaxed K and G (no mode count)", "pinned"),
+                          ("dos", "vibrational density of states (dense eig, rotations)", None)):
         rec = recs.get(key)
-        if rec is None:
+        if rec is None or (key == "dos" and not dos):
             continue
         frame, contacts = load(rec)
         kw = dict(kn=rec["kn"], kt=rec["kt"], mu=rec["sys_mu"])
@@ -313,12 +323,13 @@ def speed(recs: dict) -> list[dict]:
                 extra = {"dof": res["dof"], "zero_modes": res["zero_modes"], "negative_modes": res["negative_modes"],
                          "max_imag": res["max_imag"], "symmetric": res["symmetric"], "target_s": 120.0}
             else:
-                res, wall, cpu, l0, l1 = timed(lambda: moduli(frame, contacts, **kw))
+                res, wall, cpu, l0, l1 = timed(lambda: moduli(frame, contacts, _lu=lu, **kw))
                 extra = {"K": res["K"], "G": res["G"], "solver": res["solver"], "residual": res["residual"],
-                         "dof": res["dof"], "Z": res["Z"], "n_sliding": res["n_sliding"], "target_s": 10.0}
+                         "dof": res["dof"], "Z": res["Z"], "n_sliding": res["n_sliding"], "target_s": 10.0, "lu": lu}
         r = {"what": what, "n": rec["n"], "mu": rec["sys_mu"], "P": rec["target"], "wall_s": wall, "cpu_s": cpu,
              "load_before": l0, "load_after": l1, "threads": threads, **extra}
-        log(f"timed {what}, N = {rec['n']}, mu = {rec['sys_mu']:g}: wall {wall:.1f} s, CPU {cpu:.1f} s")
+        log(f"timed {what}{f' ({lu} LU)' if lu else ''}, N = {rec['n']}, mu = {rec['sys_mu']:g}: wall {wall:.1f} s, "
+            f"CPU {cpu:.1f} s")
         out.append(r)
     return out
 
@@ -328,7 +339,8 @@ def print_speed(rows: list[dict]) -> None:
     for r in rows:
         ok_cpu = "meets" if r["cpu_s"] <= r["target_s"] else "MISSES"
         ok_wall = "meets" if r["wall_s"] <= r["target_s"] else "MISSES"
-        print(f"  {r['what']}, N = {r['n']}, mu = {r['mu']:g}, P = {r['P']:g}, {r['dof']} dof/particle:"
+        print(f"  {r['what']}{' (' + r['lu'] + ' LU)' if r.get('lu') else ''}, N = {r['n']}, mu = {r['mu']:g}, "
+              f"P = {r['P']:g}, {r['dof']} dof/particle:"
               f" wall {r['wall_s']:.1f} s ({ok_wall} <= {r['target_s']:g} s), CPU {r['cpu_s']:.1f} s ({ok_cpu});"
               f" load {'/'.join(f'{x:.2f}' for x in r['load_before'])} -> "
               f"{'/'.join(f'{x:.2f}' for x in r['load_after'])}"
@@ -397,6 +409,8 @@ def main() -> int:
     ap.add_argument("--jobs", type=int, default=2)
     ap.add_argument("--max-time", type=float, default=2e4)
     ap.add_argument("--no-speed", action="store_true", help="skip the N = 2000 / 1000 timings")
+    ap.add_argument("--speed-only", action="store_true", help="only the timings (no N = --n packings, no fits)")
+    ap.add_argument("--no-dos", action="store_true", help="skip the vibrational density of states timing")
     ap.add_argument("--big-n", type=int, default=2000)
     ap.add_argument("--dos-n", type=int, default=1000)
     a = ap.parse_args()
@@ -411,8 +425,11 @@ def main() -> int:
     if not a.no_speed:  # the long runs first
         jobs_todo["big0"] = (a.big_n, 0.0, 1e-2, 1)
         jobs_todo["big02"] = (a.big_n, 0.2, 1e-2, 1)
-        jobs_todo["dos"] = (a.dos_n, 0.2, 1e-2, 1)
-    for mu in mus:
+        if not a.no_dos:
+            jobs_todo["dos"] = (a.dos_n, 0.2, 1e-2, 1)
+    if a.no_speed and a.speed_only:
+        raise SystemExit("moduli_scaling: --no-speed and --speed-only exclude each other")
+    for mu in ([] if a.speed_only else mus):
         for p in pressures:
             for s in seeds:
                 jobs_todo[(mu, p, s)] = (a.n, mu, p, s)
@@ -491,7 +508,7 @@ def main() -> int:
         print(s)
         report["fits"]["0.2"] = fits
     if not a.no_speed:
-        report["speed"] = speed(recs)
+        report["speed"] = speed(recs, dos=not a.no_dos)
         print_speed(report["speed"])
     if rows:
         figure(r0, r2, fit_gk, out / "moduli_scaling.png")

@@ -34,10 +34,13 @@ zero modes that remain are counted from the spectrum of H.
 
 The relaxed (non-affine) response to a strain ε solves H q = Ξ ε, Ξ = ∂G/∂ε, and adds the
 stress of q: C = C_aff + (∂σ/∂q) H⁻¹ Ξ (for an energy, C_aff − Ξᵀ H⁺ Ξ / V). It is solved
-with scipy: a sparse LU factorisation (SuperLU, which does not need H symmetric) of H
-bordered by the three global translations, its exact right and left null vectors; when H
-has further zero modes, or the factorisation fails, the minimum-norm least-squares
-solution (a dense pseudo-inverse with the zero modes left out, or LSMR for large systems).
+with scipy: the three global translations are H's exact right and left null vectors, so
+one particle's translations are held fixed (its three rows and columns deleted) and the
+rest is factorised by sparse LU (SuperLU, which does not need H symmetric, in its
+symmetric mode: H is structurally symmetric), then the mean translation is removed; when
+H has further zero modes, or the factorisation fails or leaves a backward error above
+1e-9, the minimum-norm least-squares solution (a dense pseudo-inverse with the zero modes
+left out, or LSMR for large systems).
 """
 
 from __future__ import annotations
@@ -203,7 +206,7 @@ class _Net:
 
 
 def _build(frame: Frame, contacts: Contacts, kn, kt, mu, rattler, slide_tol, rotations, sliding,
-           affine_history=True):
+           affine_history=True, slide_mask=None):
     _check(kn, kt, mu, slide_tol, sliding, rotations)
     kn, kt, mu = float(kn), float(kt), float(mu)
     n = frame.n
@@ -259,6 +262,16 @@ def _build(frame: Frame, contacts: Contacts, kn, kt, mu, rattler, slide_tol, rot
         slide[sel] = sl
     else:
         sl = np.zeros(sel.shape[0], dtype=bool)
+    if slide_mask is not None:
+        mask = np.asarray(slide_mask)
+        if mask.shape != (m_all,) or mask.dtype != bool:
+            raise ParameterError("slide_mask", f"must be a boolean mask of the {m_all} contacts")
+        off = np.count_nonzero(mask & active & ~slide)
+        if off:
+            raise ParameterError("slide_mask", f"{off} of the contacts marked sliding are not at the Coulomb cap "
+                                               f"(|F_t| < (1 - slide_tol) mu F_n, slide_tol = {slide_tol:g})")
+        slide = mask & active
+        sl = slide[sel]
 
     eye = np.eye(3)
     nn = _outer(nvec, nvec)
@@ -357,7 +370,8 @@ def _assemble(net: _Net):
 
 def stiffness_matrix(frame: Frame, contacts: Contacts, *, kn: float, kt: float, mu: float = 0.0,
                      rattler: np.ndarray | None = None, slide_tol: float = 0.01,
-                     rotations: bool | None = None, sliding: str = "slip") -> Stiffness:
+                     rotations: bool | None = None, sliding: str = "slip",
+                     slide_mask: np.ndarray | None = None) -> Stiffness:
     """The stiffness matrix H of a packing's contact network (module docstring).
 
     Parameters
@@ -382,6 +396,11 @@ def stiffness_matrix(frame: Frame, contacts: Contacts, *, kn: float, kt: float, 
     sliding
         The sliding contacts' linearisation: ``"slip"`` (LAMMPS's law, default), ``"free"``
         or ``"stick"`` (module docstring).
+    slide_mask
+        (M,) bool over the given contacts: the contacts that slide, the others sticking
+        (e.g. those that a strain probe saw slide: the loading branch it took); ``None``:
+        every contact at the cap. Each must be at the cap within ``slide_tol``
+        (``ParameterError`` otherwise); rattlers' contacts are ignored.
 
     Returns
     -------
@@ -394,12 +413,13 @@ def stiffness_matrix(frame: Frame, contacts: Contacts, *, kn: float, kt: float, 
     InputError
         Contacts that do not belong to the frame, or a cell too thin for one image per pair.
     """
-    return _stiffness(frame, contacts, kn, kt, mu, rattler, slide_tol, rotations, sliding, True)
+    return _stiffness(frame, contacts, kn, kt, mu, rattler, slide_tol, rotations, sliding, True, slide_mask)
 
 
-def _stiffness(frame, contacts, kn, kt, mu, rattler, slide_tol, rotations, sliding, affine_history) -> Stiffness:
+def _stiffness(frame, contacts, kn, kt, mu, rattler, slide_tol, rotations, sliding, affine_history,
+               slide_mask=None) -> Stiffness:
     net, active, slide, _ = _build(frame, contacts, kn, kt, mu, rattler, slide_tol, rotations, sliding,
-                                   affine_history)
+                                   affine_history, slide_mask)
     H = _assemble(net)
     # symmetric exactly when no tangential force pre-stresses the contacts and none slides
     # (with "stick" a capped contact is an ordinary spring); the sums of the assembly then
@@ -461,9 +481,65 @@ def _translations(live: np.ndarray, f: int) -> np.ndarray:
     return c / norm
 
 
+#: Relaxed-response solvers by sparse LU (``moduli(..., _lu=...)``; the second is the
+#: earlier method, kept for comparison).
+_LU_METHODS = ("pinned", "bordered")
+#: SuperLU's threshold of partial pivoting for the pinned solve, tried in turn until the
+#: backward error is met: the diagonal is taken when it is at least this fraction of the
+#: largest entry of its column (1: ordinary partial pivoting).
+_PIVOT_THRESHOLDS = (0.1, 1.0)
+#: Largest backward error (:func:`_residual`) accepted from an LU solve.
+_LU_RESIDUAL = 1e-9
+
+
+def _pinned_solve(H, C: np.ndarray, rhs: np.ndarray, pin: np.ndarray, thresh: float):
+    """Solve H q = rhs for a singular H whose right and left null vectors are the columns
+    of C (the global translations), with Cᵀ rhs = 0: the three translation dofs ``pin`` of
+    one particle are held fixed (their rows and columns deleted, which removes the
+    translations from the null space and drops three equations that the others imply),
+    the rest factorised by SuperLU, and the mean translation removed (Cᵀ q = 0, the
+    solution of the bordered system). H is structurally symmetric (a contact couples
+    both its particles both ways), so SuperLU runs in its symmetric mode: a minimum-degree
+    ordering of Hᵀ + H for rows and columns alike and the diagonal pivot preferred down to
+    ``thresh`` of the column's largest entry. Returns q, or None if the factorisation
+    fails."""
+    from scipy.sparse.linalg import splu
+
+    keep = np.ones(H.shape[0], dtype=bool)
+    keep[pin] = False
+    A = H[keep][:, keep].tocsc()
+    try:
+        lu = splu(A, permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=thresh, options={"SymmetricMode": True})
+    except RuntimeError:
+        return None
+    x = lu.solve(rhs[keep])
+    if not np.all(np.isfinite(x)):
+        return None
+    q = np.zeros_like(rhs)
+    q[keep] = x
+    return q - C @ (C.T @ q)
+
+
+def _pin_dofs(net: _Net, live: np.ndarray) -> np.ndarray | None:
+    """The three translation dofs, in ``live``'s numbering, of the best-connected particle
+    whose translations are all live (a particle with many contacts is the least likely to
+    take part in a zero mode other than the translations)."""
+    f = net.f
+    z = np.bincount(np.concatenate([net.i, net.j]), minlength=net.n)
+    part, comp = live // f, live % f
+    tr = comp < 3
+    full = np.bincount(part[tr], minlength=net.n) == 3
+    if not np.any(full):
+        return None
+    p = int(np.argmax(np.where(full, z, -1)))
+    return np.flatnonzero((part == p) & tr)
+
+
 def _bordered_solve(H, C: np.ndarray, rhs: np.ndarray):
     """Solve H q = rhs with the translations pinned (Cᵀ q = 0) by sparse LU of
-    [[H, C], [Cᵀ, 0]]. Returns q or None if the factorisation fails."""
+    [[H, C], [Cᵀ, 0]] (SuperLU, its default COLAMD ordering and partial pivoting).
+    Returns q or None if the factorisation fails. Slower than :func:`_pinned_solve` (the
+    dense border rows fill the factors): kept as ``moduli(..., _lu="bordered")``."""
     from scipy import sparse
     from scipy.sparse.linalg import splu
 
@@ -554,7 +630,7 @@ def _isotropic(C: np.ndarray) -> tuple[float, float, np.ndarray]:
 def moduli(frame: Frame, contacts: Contacts, *, kn: float, kt: float, mu: float = 0.0,
            rattler: np.ndarray | None = None, slide_tol: float = 0.01, rotations: bool | None = None,
            sliding: str = "slip", affine_history: bool = True, count_modes: bool | None = None,
-           zero_tol: float = ZERO_TOL) -> dict:
+           zero_tol: float = ZERO_TOL, slide_mask: np.ndarray | None = None, _lu: str = "pinned") -> dict:
     """Bulk and shear moduli, affine and relaxed, and the 6 × 6 stiffness tensor of a
     packing in a periodic cell, from its stiffness matrix (:func:`stiffness_matrix`).
 
@@ -571,7 +647,7 @@ def moduli(frame: Frame, contacts: Contacts, *, kn: float, kt: float, mu: float 
 
     Parameters
     ----------
-    frame, contacts, kn, kt, mu, rattler, slide_tol, rotations, sliding
+    frame, contacts, kn, kt, mu, rattler, slide_tol, rotations, sliding, slide_mask
         As :func:`stiffness_matrix`. The cell must be periodic in all three dimensions.
     affine_history
         Whether the affine displacement of the contact points adds to the tangential
@@ -585,6 +661,10 @@ def moduli(frame: Frame, contacts: Contacts, *, kn: float, kt: float, mu: float 
         dofs are at most :data:`DENSE_DOF_LIMIT`.
     zero_tol
         Zero modes: singular values below ``zero_tol`` times the largest.
+    _lu
+        Not for general use: the sparse LU of the relaxed solve, ``"pinned"`` (default:
+        one particle's translations held, SuperLU in symmetric mode) or ``"bordered"``
+        (the matrix bordered by the translations; slower, kept for comparison).
 
     Returns
     -------
@@ -615,7 +695,10 @@ def moduli(frame: Frame, contacts: Contacts, *, kn: float, kt: float, mu: float 
         raise InputError(frame.source, "elastic moduli need a cell periodic in x, y and z")
     if affine_history not in (True, False):
         raise ParameterError("affine_history", f"must be True or False, not {affine_history!r}")
-    stiff = _stiffness(frame, contacts, kn, kt, mu, rattler, slide_tol, rotations, sliding, affine_history)
+    if _lu not in _LU_METHODS:
+        raise ParameterError("_lu", f"unknown LU method {_lu!r} (choose from {', '.join(_LU_METHODS)})")
+    stiff = _stiffness(frame, contacts, kn, kt, mu, rattler, slide_tol, rotations, sliding, affine_history,
+                       slide_mask)
     net = stiff._net
     f = net.f
     H = stiff.matrix
@@ -643,10 +726,17 @@ def moduli(frame: Frame, contacts: Contacts, *, kn: float, kt: float, mu: float 
     q = None
     solver = "splu"
     if live.size and (floppy is None or floppy <= 0):
-        q = _bordered_solve(Hl, _translations(live, f), rhs)
-    if live.size and q is not None:
-        res = _residual(Hl, q, rhs, bscale)
-        if res > 1e-9:
+        C3 = _translations(live, f)
+        if _lu == "bordered":
+            attempts = [lambda: _bordered_solve(Hl, C3, rhs)]
+        else:
+            pin = _pin_dofs(net, live)
+            attempts = [] if pin is None else [
+                (lambda t=t: _pinned_solve(Hl, C3, rhs, pin, t)) for t in _PIVOT_THRESHOLDS]
+        for attempt in attempts:
+            q = attempt()
+            if q is not None and _residual(Hl, q, rhs, bscale) <= _LU_RESIDUAL:
+                break
             q = None
     if live.size and q is None:
         if dec is None and live.size <= DENSE_DOF_LIMIT:
@@ -752,10 +842,11 @@ def vibrational_dos(frame: Frame, contacts: Contacts, *, kn: float, kt: float, m
     per = np.column_stack([mass] * 3 + ([inertia] * 3 if f == 6 else []))
     w = 1.0 / np.sqrt(per.ravel()[live])
     D = stiff.matrix[live][:, live].toarray() * w[:, None] * w[None, :]
+    # eigenvalues only (no eigenvectors), D overwritten (it is a temporary)
     if stiff.symmetric:
-        ev = sla.eigh(D, eigvals_only=True)
+        ev = sla.eigh(D, eigvals_only=True, overwrite_a=True, check_finite=False)
     else:
-        ev = sla.eig(D, right=False)
+        ev = sla.eig(D, right=False, overwrite_a=True, check_finite=False)
         if np.all(ev.imag == 0):
             ev = ev.real
     ev = ev[np.argsort(ev.real, kind="stable")]

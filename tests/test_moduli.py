@@ -588,3 +588,68 @@ def test_bad_parameters(dense_packing):
     slab = Frame(0, Box(np.diag([L, L, L]), boundary=("pp", "pp", "fm")), fr.ids, fr.positions, fr.radii)
     with pytest.raises(InputError):
         jm.moduli(slab, c, kn=1.0, kt=1.0)
+
+
+# ----------------------------------------------------------------------------- branches, solver
+def at_cap_packing(dense_packing, mu=0.5):
+    """The dense packing with random tangential forces, a third of them at the cap."""
+    x, rad, L = dense_packing
+
+    def ft(c, fn):
+        f = random_tangential(7, mu, 0.2, 0.8)(c, fn)
+        cap = np.arange(c.n) % 3 == 0
+        f[cap] *= (mu * fn[cap] / np.linalg.norm(f[cap], axis=1))[:, None]
+        return f
+
+    return frame_and_contacts(x, rad, L, ft)
+
+
+def test_slide_mask_selects_contacts(dense_packing):
+    """``slide_mask`` linearises the contacts it names as sliding and the others at the
+    cap as sticking: by default all at the cap slide, an empty mask is ``stick``, and each
+    contact adds its own block (H(A) + H(B) = H(A ∪ B) + H(∅) for disjoint A, B)."""
+    fr, c = at_cap_packing(dense_packing)
+    kw = dict(kn=1.0, kt=0.8, mu=0.5, rattler=np.zeros(fr.n, bool))
+    default = jm.stiffness_matrix(fr, c, **kw)
+    cap = default.sliding
+    assert 10 < cap.sum() < c.n
+    H = lambda mask: jm.stiffness_matrix(fr, c, slide_mask=mask, **kw).matrix.toarray()  # noqa: E731
+    assert np.array_equal(H(cap), default.matrix.toarray())
+    none = H(np.zeros(c.n, bool))
+    assert np.array_equal(none, jm.stiffness_matrix(fr, c, sliding="stick", **kw).matrix.toarray())
+    idx = np.flatnonzero(cap)
+    a, b = np.zeros(c.n, bool), np.zeros(c.n, bool)
+    a[idx[::2]], b[idx[1::2]] = True, True
+    lhs, rhs = H(a) + H(b), H(a | b) + none
+    assert np.abs(lhs - rhs).max() < 1e-12 * np.abs(none).max()
+    assert np.abs(H(a) - none).max() > 1e-3 * np.abs(none).max()
+    st = jm.stiffness_matrix(fr, c, slide_mask=a, **kw)
+    assert np.array_equal(st.sliding, a) and not st.symmetric
+    m = jm.moduli(fr, c, slide_mask=a, **kw)
+    assert m["n_sliding"] == a.sum()
+    # a contact off the cap cannot be given as sliding; the mask must be one per contact
+    off = np.zeros(c.n, bool)
+    off[np.flatnonzero(~cap)[0]] = True
+    for bad in (off, a[:-1], a.astype(int)):
+        with pytest.raises(ParameterError) as e:
+            jm.stiffness_matrix(fr, c, slide_mask=bad, **kw)
+        assert e.value.param == "slide_mask"
+
+
+@pytest.mark.parametrize("mu, kt", [(0.0, 0.0), (0.5, 0.8)])
+def test_pinned_and_bordered_lu_agree(dense_packing, mu, kt):
+    """The relaxed solve with one particle's translations held (the default) gives the
+    tensor of the solve bordered by the translations: the stress does not depend on the
+    gauge."""
+    fr, c = at_cap_packing(dense_packing) if mu else frame_and_contacts(*dense_packing)
+    kw = dict(kn=1.0, kt=kt, mu=mu, rattler=np.zeros(fr.n, bool), count_modes=False)
+    pinned = jm.moduli(fr, c, **kw)
+    bordered = jm.moduli(fr, c, _lu="bordered", **kw)
+    for r in (pinned, bordered):
+        assert r["solver"] == "splu" and r["residual"] < 1e-12
+    scale = np.abs(bordered["C_gradient"]).max()
+    assert np.abs(pinned["C_gradient"] - bordered["C_gradient"]).max() < 1e-10 * scale
+    assert pinned["G"] < 0.95 * pinned["G_affine"]
+    with pytest.raises(ParameterError) as e:
+        jm.moduli(fr, c, _lu="dense", **kw)
+    assert e.value.param == "_lu"
