@@ -230,11 +230,11 @@ def contacts_from_positions(frame: Frame, *, precision: DumpPrecision | None = N
     del s
     pts = np.concatenate([wrapped, wrapped[g_src] + transform(g_shift, box.h)])
     del wrapped
-    # imported here: the contact-dump path does not need it. A compiled cell-list search
-    # (numba, cache=True) was measured on the 409,600-particle benchmark frame (loaded
-    # 2-core machine, same run): 0.37-0.49 s against 0.42-0.60 s for this tree's build and
-    # query_pairs, but importing numba and loading its cached kernel took 0.6 + 0.5 s
-    # against 0.12-0.26 s for scipy.spatial: the tree stays.
+    # The k-d tree path: thin cells and installs without the compiled kernels. Imported
+    # here (0.45 s), as the other paths do not need it. A numba cell list was tried first
+    # (0.37-0.49 s against the tree's 0.42-0.60 s on the 409,600-particle frame, but 0.6 s
+    # to import numba and 0.5 s to load its cached kernel); the C kernel of
+    # _cell_list_touching takes 0.10-0.14 s and imports in microseconds.
     from scipy.spatial import cKDTree
 
     tree = cKDTree(pts, balanced_tree=False, compact_nodes=False)
