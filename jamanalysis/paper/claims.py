@@ -15,7 +15,7 @@ import math
 from typing import Callable
 
 from .rules import FAILS, HOLDS, INCONCLUSIVE, K, RULE_TEXT, minimum, trend
-from .select import PaperData, Point, cycle_series, series, series_name
+from .select import PaperData, Point, cycle_series, series, series_name, step_series
 
 __all__ = ["CLAIMS", "evaluate", "Claim"]
 
@@ -131,15 +131,21 @@ def _phi_p_at_cycles(cs: dict) -> dict[int, list[Point]]:
 @claim("IV_V_no_minimum", "3C", "Neither method IV nor method V has a minimum in phi(P_a).")
 def _iv_v(data: PaperData, q):
     pks = [pk for pk in data.figure("3C") if pk.params.get("method") in ("IV", "V")]
+    rule = (RULE_TEXT["minimum"] + "; method IV: phi against the target P_a of its runs; method V: phi against "
+            "the measured P after each stable decompression step (a point per step over the seeds); the claim "
+            "holds when every series is monotonic, fails when any has a minimum")
     if not pks:
-        return _absent("3C") + (RULE_TEXT["minimum"],)
-    s = series(pks, "pressure", q)
+        return _absent("3C") + (rule,)
+    s = {tuple(sorted({**dict(k), "method": "IV"}.items())): v
+         for k, v in series([pk for pk in pks if pk.params.get("method") == "IV"], "pressure", q).items()}
+    s.update(step_series(pks, q))
     res = [minimum(v) for v in s.values()]
     vs = [r[0] for r in res]
     # the claim is the absence of a minimum: it holds when every series *fails* the minimum rule
     v = FAILS if HOLDS in vs else (HOLDS if vs and all(x == FAILS for x in vs) else INCONCLUSIVE)
-    return v, {"series": _ser(s, "pressure"), "reasons": _reasons(s, res)}, \
-        RULE_TEXT["minimum"] + "; the claim holds when every series is monotonic, fails when any has a minimum"
+    ser = [{"series": series_name(k), "x": "measured P" if dict(k).get("method") == "V" else "pressure",
+            "points": _pts(pts)} for k, pts in s.items()]
+    return v, {"series": ser, "reasons": _reasons(s, res)}, rule
 
 
 @claim("V_no_stable_below_0599", "3C",

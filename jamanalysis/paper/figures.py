@@ -19,7 +19,7 @@ from jamanalysis.report.figures import Figure
 from jamanalysis.report.aggregate import mean_histogram
 from jamanalysis.report.packing import fmt, num
 
-from .select import PaperData, Point, cycle_series, series, series_name
+from .select import PaperData, Point, cycle_series, series, series_name, step_series
 
 __all__ = ["draw_paper_figures", "FIGURES"]
 
@@ -130,15 +130,23 @@ def draw_paper_figures(data: PaperData, figdir: Path, *, quantity: str = "phi", 
             skipped.append({"name": f"fig{f}", "reason": f"no complete run of blocks fig{f}*"})
             continue
         fig, (a, b) = plots.new_figure(2, 1, sharex=True, height=4.6)
-        s = series(pks, "pressure", quantity)
+        # method V as a curve through its stable decompression steps (measured P), not by
+        # the target of its runs, which only says where the decompression would stop
+        by_target = [pk for pk in pks if pk.params.get("method") != "V"]
+        s = series(by_target, "pressure", quantity) if by_target else {}
+        s.update(step_series(pks, quantity))
+        sz = series(by_target, "pressure", "Z") if by_target else {}
+        sz.update(step_series(pks, "Z"))
         _draw(a, s)
-        _draw(b, series(pks, "pressure", "Z"))
+        _draw(b, sz)
         a.set_ylabel(ql)
         b.set_ylabel("Z")
-        b.set_xlabel(r"$P_a$")
+        b.set_xlabel(r"$P_a$" if f == "3A" else r"$P$ (applied; method V: measured after each step)")
+        v_note = (" Method V: a point per stable decompression step (mean over seeds of the measured P and of "
+                  f"{ql.strip('$')})." if any(pk.params.get("method") == "V" for pk in pks) else "")
         emit(fig, f"fig{f}", f"Fig. {f}: {ql.strip('$')} and Z against the applied pressure P_a for {what} "
-             f"(mean ± std over seeds; series named by the parameters that differ). {_jam_note(pks)}." + tail,
-             {"series": _ser_json(s)})
+             f"(mean ± std over seeds; series named by the parameters that differ).{v_note} {_jam_note(pks)}."
+             + tail, {"series": _ser_json(s)})
 
     # ---- Fig. 3B: φ(P) at several N_cycle (method III, φ after each cycle)
     cyc = cycle_series([pk for pk in data.figure("3B") if pk.params.get("method") == "III"])

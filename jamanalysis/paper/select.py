@@ -16,7 +16,7 @@ from pathlib import Path
 from jamanalysis.report.aggregate import PARAM_LABELS, ensemble, members
 from jamanalysis.report.packing import Packing, fmt, num
 
-__all__ = ["PaperData", "Point", "series", "series_name", "cycle_series", "figure_blocks"]
+__all__ = ["PaperData", "Point", "series", "series_name", "cycle_series", "step_series", "figure_blocks"]
 
 
 @dataclass
@@ -164,4 +164,55 @@ def cycle_series(pks: list[Packing]) -> dict[tuple, dict]:
                              {p: row.get(p) for p in ens.params}, [pk.label for pk in mem]))
         key = tuple(sorted((p, row.get(p)) for p in ens.params))
         out[key] = {"pressure": num(mem[0].params.get("pressure")), "points": pts}
+    return out
+
+
+#: Parameters that do not make a method V run another trajectory: the seed picks the
+#: trajectory, the target pressure only where the decompression would stop (it stops at
+#: the last stable step whatever the target), the timeout nothing.
+_STEP_FREE = ("seed", "pressure", "timeout")
+
+
+def step_series(pks: list[Packing], y: str) -> dict[tuple, list[Point]]:
+    """Method V runs as the paper draws them: ``y`` against the measured pressure after each
+    jammed stage of a run (the initial P_0 and every decompression step that kept a stable
+    packing), a point per step averaged over the seeds (x = the mean measured P of that
+    step, mean ± std of ``y``).
+
+    A group is the runs equal in every parameter but the seed and the target pressure; of the
+    runs of one seed in a group (the same trajectory, stopped at different targets) the one
+    with the most jammed stages counts, once. Series keyed like :func:`series`'s (the group's
+    parameters without ``pressure``), points sorted by x."""
+    groups: dict[tuple, dict] = {}
+    pks = [pk for pk in pks if pk.params.get("method") == "V"]
+    # the key names the parameters that differ between the runs (and the method), as a
+    # series of series() is named
+    names = {k for pk in pks for k, v in pk.params.items()
+             if k not in _STEP_FREE and (v is None or isinstance(v, (str, int, float, bool)))}
+    differ = {k for k in names if len({repr(pk.params.get(k)) for pk in pks}) > 1} | {"method"}
+    for pk in pks:
+        steps = [s for s in (pk.stages or []) if isinstance(s, dict) and s.get("jammed")
+                 and num(s.get("pressure")) is not None]
+        key = tuple(sorted((k, pk.params.get(k)) for k in differ))
+        seed = pk.params.get("seed")
+        have = groups.setdefault(key, {})
+        if seed not in have or len(steps) > len(have[seed][1]):
+            have[seed] = (pk, steps)
+    out: dict[tuple, list[Point]] = {}
+    for key, by_seed in groups.items():
+        runs = list(by_seed.values())
+        longest = max((len(st) for _, st in runs), default=0)
+        pts = []
+        for k in range(longest):
+            at = [(num(st[k].get("pressure")), num(st[k].get(y))) for _, st in runs if len(st) > k]
+            xs = [a for a, _ in at if a is not None]
+            ys = [b for _, b in at if b is not None and math.isfinite(b)]
+            if not xs:
+                continue
+            mean = sum(ys) / len(ys) if ys else None
+            std = (math.sqrt(sum((v - mean) ** 2 for v in ys) / (len(ys) - 1)) if len(ys) > 1 else None)
+            pts.append(Point(sum(xs) / len(xs), mean, std, len(ys), len(runs), len(at), dict(key) | {"step": k},
+                             [pk.label for pk, st in runs if len(st) > k]))
+        pts.sort(key=lambda p: p.x)
+        out[key] = pts
     return out

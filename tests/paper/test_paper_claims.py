@@ -170,3 +170,62 @@ def test_near_coulomb_fraction_from_the_histogram():
     p[94], p[99], p[10] = 0.05, 0.02, 0.93  # bins [0.94, 0.95), [0.99, 1], [0.10, 0.11)
     assert near_coulomb({"mobilization": {"edges": edges, "p": p}}) == pytest.approx(0.07)
     assert near_coulomb({"mobilization": None}) is None
+
+
+def v_runs(phis, pressures, *, targets=(1e-3, 3e-4), seeds=(1, 2, 3), block="fig3C-V"):
+    """Method V runs whose stages are given: stage k jammed at measured pressure
+    pressures[k] (+ a seed offset of 1e-5) with phi phis[k] (+ a seed offset), then a step
+    that lost its contacts. Runs of one seed at several targets are the same trajectory."""
+    out, blocks = [], {}
+    for t in targets:
+        for s in seeds:
+            name = f"{block}_V_{t:g}_s{s}"
+            stages = [{"name": f"dec{k:03d}", "jammed": True, "pressure": p + 1e-5 * s,
+                       "phi": phi + 0.001 * (s - 2), "Z": 5.0 + k}
+                      for k, (phi, p) in enumerate(zip(phis, pressures))]
+            stages.append({"name": "lost", "jammed": False, "pressure": 0.0, "phi": 0.5})
+            p = pk(name, phis[-1], seed=s, pressure=t, method="V", p0=1e-2, dphi=0.01)
+            p.stages = stages
+            out.append(p)
+            blocks[name] = [block]
+    return out, blocks
+
+
+def test_method_v_series_follows_the_steps_of_each_seed_once():
+    from jamanalysis.paper.select import step_series
+
+    pks, _ = v_runs([0.63, 0.62, 0.61], [1e-2, 5e-3, 2e-4])
+    s = step_series(pks, "phi")
+    assert len(s) == 1  # the target pressure does not split the runs
+    (key, pts), = s.items()
+    assert dict(key)["method"] == "V" and "pressure" not in dict(key) and "seed" not in dict(key)
+    # one point per stable step, x ascending: the mean measured P of the three seeds
+    assert [p.n for p in pts] == [3, 3, 3]  # six runs, three trajectories
+    assert np.allclose([p.x for p in pts], [2e-4 + 2e-5, 5e-3 + 2e-5, 1e-2 + 2e-5])
+    assert np.allclose([p.mean for p in pts], [0.61, 0.62, 0.63])
+    assert np.allclose([p.std for p in pts], [0.001] * 3)
+
+
+def test_iv_v_claim_judges_method_v_along_its_steps():
+    iv = family("fig3C-IV", {1e-3: 0.60, 3e-3: 0.61, 1e-2: 0.62}, method="IV", p0=1e-2)
+    mono = v_runs([0.63, 0.62, 0.61], [1e-2, 5e-3, 2e-4])
+    c = verdicts(data_of(iv, mono))["IV_V_no_minimum"]
+    assert c["verdict"] == "holds", c
+    xs = {s["series"]: s["x"] for s in c["evidence"]["series"]}
+    assert any(v == "measured P" for v in xs.values()) and any(v == "pressure" for v in xs.values())
+    dip = v_runs([0.63, 0.60, 0.62], [1e-2, 5e-3, 2e-4])  # phi has a minimum along the steps
+    assert verdicts(data_of(iv, dip))["IV_V_no_minimum"]["verdict"] == "fails"
+    # two stable steps are too few for the rule: inconclusive, not a verdict
+    short = v_runs([0.63, 0.62], [1e-2, 5e-3])
+    assert verdicts(data_of(iv, short))["IV_V_no_minimum"]["verdict"] == "inconclusive"
+
+
+def test_fig3c_draws_method_v_along_its_steps(tmp_path):
+    from jamanalysis.paper.figures import draw_paper_figures
+
+    d = data_of(family("fig3C-IV", {1e-3: 0.60, 3e-3: 0.61, 1e-2: 0.62}, method="IV", p0=1e-2),
+                v_runs([0.63, 0.62, 0.61], [1e-2, 5e-3, 2e-4]))
+    figs, _ = draw_paper_figures(d, tmp_path)
+    f = {f.name: f for f in figs}["fig3C"]
+    assert "stable decompression step" in f.caption
+    assert (tmp_path / "fig3C.png").stat().st_size > 1000
