@@ -3,7 +3,7 @@
 :mod:`jamanalysis.moduli`).
 
 * ``jamanalyze moduli RUN_DIR [--json OUT] [--strain EPS] [--route both|probe|hessian]
-  [--sliding slip|free|stick]``: a run directory's final state;
+  [--sliding slip|free|stick] [--probe-path step|quasistatic]``: a run directory's final state;
 * ``jamanalyze moduli ATOMS --contacts LOCAL --mu MU [--kn KN --kt KT]``: the stiffness
   route on dumps (no engine).
 """
@@ -34,7 +34,8 @@ def _table(res: dict) -> str:
     width = [max(len(r[k]) for r in rows) for k in range(4)]
     out = ["  ".join(c.rjust(w) if k else c.ljust(w) for k, (c, w) in enumerate(zip(r, width))) for r in rows]
     if res.get("probe_backend"):
-        out.append(f"strain probes on {res['probe_backend']}")
+        path = res.get("probe_path")
+        out.append(f"strain probes on {res['probe_backend']}" + (f" ({path} path)" if path and path != "step" else ""))
     z, p = res.get("Z"), res.get("pressure")
     out.append(f"Z = {z:.4f}" if isinstance(z, float) else "Z = -")
     out.append(f"pressure = {p:.6g}" if isinstance(p, float) else "pressure = -")
@@ -74,7 +75,8 @@ def cmd_moduli(args) -> int:
             print(f"{PROG} moduli: {message}", file=sys.stderr, flush=True)
 
         res = probe_moduli(src, route=args.route, strain=args.strain, sliding=args.sliding,
-                           slide_tol=args.slide_tol, progress=say, jobs=args.jobs, workdir=args.workdir)
+                           slide_tol=args.slide_tol, progress=say, jobs=args.jobs, workdir=args.workdir,
+                           path=args.probe_path)
     else:
         if args.contacts is None:
             raise InputError("--contacts", "the stiffness route of a dump needs its contact dump (with forces)")
@@ -82,7 +84,8 @@ def cmd_moduli(args) -> int:
             raise InputError("--mu", "the stiffness route of a dump needs the friction coefficient")
         if args.route not in ("both", "hessian"):
             raise InputError("--route", "dumps have only the stiffness route (strain probes need a run directory)")
-        for opt, val in (("--strain", args.strain_given), ("--workdir", args.workdir)):
+        for opt, val in (("--strain", args.strain_given), ("--workdir", args.workdir),
+                         ("--probe-path", args.probe_path != "step")):
             if val:
                 raise InputError(opt, "is for the strain probes of a run directory")
         from jamanalysis.runs.probes import dumps_moduli
@@ -116,7 +119,7 @@ def register(sub) -> None:
     import argparse
 
     from jamanalysis.moduli import SLIDING_MODELS
-    from jamanalysis.runs.probes import DEFAULT_STRAIN, ROUTES
+    from jamanalysis.runs.probes import DEFAULT_STRAIN, PATHS, ROUTES
 
     class _Given(argparse.Action):
         def __call__(self, parser, namespace, values, option_string=None):
@@ -138,6 +141,10 @@ def register(sub) -> None:
                    help=f"strain amplitude of the probes (default {DEFAULT_STRAIN:g})")
     m.add_argument("--route", choices=ROUTES, default="both",
                    help="both (default), probe (strain probes only) or hessian (stiffness matrix only, on final/)")
+    m.add_argument("--probe-path", choices=PATHS, default="step",
+                   help="how each probe strain is applied: step (default; one affine jump, then the quench) or "
+                   "quasistatic (LAMMPS only: the cell deformed slowly by fix deform, the rate lowered towards the "
+                   "end, then the quench; the linear response where contacts sit at the Coulomb cap)")
     m.add_argument("--sliding", choices=SLIDING_MODELS, default="slip",
                    help="stiffness route: the contacts at the Coulomb cap (default slip)")
     m.add_argument("--slide-tol", type=number("--slide-tol"), default=0.01, metavar="TOL",

@@ -59,6 +59,22 @@ or the reverse, and the contacts made or lost.
 The probes run in ``jobs`` LAMMPS processes at once, one process per probe, each tied to
 this process (:class:`jamanalysis.backends.process.EngineProcess`).
 
+The quasi-static path (``path="quasistatic"``, LAMMPS only). Step 2 above applies the
+strain in one jump; where contacts sit at the Coulomb cap that gives the response to a step
+strain, not the linear branch the stiffness route computes (docs/moduli.md, "The sliding
+branch against quasi-static strain probes"). On this path each probe instead deforms the
+cell by the same F (``fix deform ... erate ... remap v``, the tilts of a scaled row
+following it) with the particles started on the affine velocity field and the spin of a
+tilt's rotation, ``fix nve/sphere`` and the contacts' dashpots only, through the segments
+:data:`QS_SCHEDULE`: 0.9 ε at 10 × the final rate, then 0.1 ε at the final rate |ε| ×
+:data:`QS_RATE` (1e-3 / τ: 190 τ per probe whatever ε). The lag of the packing behind the
+cell when the loading stops, which takes the sliding contacts off the cap in the quench,
+is ∝ the final rate, so the final rate scales with ε; the faster first segment only saves
+time, its lag decaying over the last one. Then velocities and spins are zeroed and the
+packing quenched and read as on the step path. The affine response (``C_affine``) is the
+step path's, from a second, short process per probe (the affine step and its dumps, no
+quench).
+
 The reference engine. A run of the ``reference`` backend keeps its final state as the
 engine's ``state.restart`` (an ``.npz`` archive: particles, cell, tangential histories),
 which LAMMPS cannot read; its probes run on the engine itself, with the same steps,
@@ -91,6 +107,7 @@ import numpy as np
 from jamanalysis.errors import BackendError, InputError, ParameterError
 
 __all__ = ["DAMPING", "FORCE_TOL", "TIGHTEN", "MAX_STEPS", "DEFAULT_STRAIN", "STEP_DT", "ROUTES", "PROBE_BACKENDS",
+           "PATHS", "QS_RATE", "QS_SCHEDULE",
            "RunState", "locate", "strain_probes", "probe_moduli", "hessian_section", "dumps_moduli",
            "isotropic_moduli"]
 
@@ -143,6 +160,11 @@ def _check_strain(strain) -> None:
         raise ParameterError("strain", f"must be a finite positive number, not {strain!r}")
     if strain > 1e-2:
         raise ParameterError("strain", f"must be small (at most 1e-2), not {strain!r}")
+
+
+def _check_path(path) -> None:
+    if path not in PATHS:
+        raise ParameterError("probe_path", f"unknown path {path!r} (choose from {', '.join(PATHS)})")
 
 
 def _check_options(slide_tol, sliding) -> None:
@@ -334,6 +356,13 @@ def _probe_input(p: _Probe, base: dict, dt: float, damping: float, tols, max_ste
     """One probe's input (module docstring, step 2). One probe per LAMMPS process:
     ``clear`` and a second ``read_restart`` in the same process do not give back the same
     frictional packing (measured: contacts appear that the restart does not hold)."""
+    out = _step_lines(p, base, dt)
+    out += [*_quench(p.label, damping, tols, max_steps), *_dumps(p.directory, computes=False), ""]
+    return "\n".join(out)
+
+
+def _step_lines(p: _Probe, base: dict, dt: float) -> list[str]:
+    """The step path's input up to the affine response (its record, level 0, and dumps)."""
     a, c = _VOIGT_INDEX[_VOIGT.index(p.component)]
     H0 = _cell(base)
     F = np.eye(3)
@@ -365,9 +394,101 @@ def _probe_input(p: _Probe, base: dict, dt: float, damping: float, tols, max_ste
            f"fix jam_def all deform 1 {again} remap v units box flip no",
            "run 1 post no", "unfix jam_def", "velocity all set 0.0 0.0 0.0", "set group all omega 0.0 0.0 0.0",
            f"timestep {_g(dt)}", f"change_box all {new} units box",
-           "run 0 post no", _report(p.label, 0), *_dumps(f"{p.directory}/affine"),
-           *_quench(p.label, damping, tols, max_steps), *_dumps(p.directory, computes=False), ""]
+           "run 0 post no", _report(p.label, 0), *_dumps(f"{p.directory}/affine")]
+    return out
+
+
+#: The quasi-static path's final loading rate per unit probe strain, 1/τ: the probe's last
+#: segment runs at |ε| × QS_RATE (1e-8 / τ at ε = 1e-5, docs/moduli.md).
+QS_RATE = 1e-3
+#: The quasi-static path's segments: (fraction of the probe strain, rate in units of the
+#: final rate); the lag of the packing behind the cell when the loading stops is ∝ the
+#: final rate, and the slow last segment is long enough for the lag of the faster one to
+#: decay.
+QS_SCHEDULE = ((0.9, 10.0), (0.1, 1.0))
+#: The strain probes' loading paths (:func:`strain_probes`).
+PATHS = ("step", "quasistatic")
+_LOADED = "@loaded"
+
+
+def _qs_segments(strain: float, dt: float, schedule=None, rate: float | None = None) -> list[dict]:
+    """The quasi-static loading of a signed probe strain: one dict per segment (strain,
+    rate, steps), the steps rounded so that the segments' strains add up to ``strain``
+    exactly (LAMMPS's erate over ``steps`` × ``dt``)."""
+    schedule = QS_SCHEDULE if schedule is None else schedule
+    final = abs(strain) * (QS_RATE if rate is None else rate)
+    out = []
+    for frac, mult in schedule:
+        seg = strain * frac
+        steps = max(1, int(round(abs(seg) / (final * mult * dt))))
+        out.append({"strain": seg, "rate": seg / (steps * dt), "steps": steps})
+    return out
+
+
+def _deform_style(component: str, rate: float, base: dict) -> str:
+    """``fix deform`` parameters that deform the cell at ``rate`` by the step path's F =
+    I + ε e_a e_cᵀ (H → F H: row a of the cell plus ε times row c): a normal strain
+    scales its edge and the tilts of its row (x: xy, xz; y: yz), ``xy`` moves xz with it by
+    γ yz. A tilt's erate is its rate over the perpendicular edge."""
+    a, c = _VOIGT_INDEX[_VOIGT.index(component)]
+    parts = []
+    if a == c:
+        parts.append(f"{'xyz'[a]} erate {_g(rate)}")
+        tilts = {0: (("xy", "ly"), ("xz", "lz")), 1: (("yz", "lz"),), 2: ()}[a]
+        parts += [f"{t} erate {_g(rate * base[t] / base[edge])}" for t, edge in tilts if base[t] != 0.0]
+    else:
+        parts.append(f"{component} erate {_g(rate)}")
+        if component == "xy" and base["yz"] != 0.0:
+            parts.append(f"xz erate {_g(rate * base['yz'] / base['lz'])}")
+    return " ".join(parts)
+
+
+def _qs_input(p: _Probe, base: dict, dt: float, damping: float, tols, max_steps: int, segments) -> str:
+    """One probe's input on the quasi-static path: the cell deformed by ``fix deform ...
+    erate ... remap v`` through ``segments`` (:func:`_qs_segments`), the particles started on
+    the affine velocity profile (and the spin of a tilt's rotation), ``fix nve/sphere``
+    with the contacts' dashpots only, each segment's velocities and spins scaled by its
+    rate over the previous one; then velocities and spins set to zero, the loaded state
+    reported (label ``LABEL@loaded``, level 0) and the packing quenched at the strained
+    cell as on the step path."""
+    a, c = _VOIGT_INDEX[_VOIGT.index(p.component)]
+    out = [f"# jamanalysis strain probe {p.label}: {p.component} strain {p.strain!r} of the relaxed base, loaded "
+           "quasi-statically (fix deform), quench at fixed cell", "read_restart base.restart",
+           *_settings(dt), "run 0 post no", "velocity all set 0.0 0.0 0.0", "set group all omega 0.0 0.0 0.0",
+           *_monitor(), "compute jam_om all property/atom omegax omegay omegaz", "fix jam_load all nve/sphere"]
+    prev = None
+    for seg in segments:
+        r = seg["rate"]
+        if prev is None:
+            vel = ["NULL", "NULL", "NULL"]
+            vel[a] = "v_jam_vaff"
+            spin = (0.0, 0.0, 0.0)
+            if a != c:
+                W = np.zeros((3, 3))
+                W[a, c], W[c, a] = 0.5 * r, -0.5 * r
+                spin = (W[2, 1], W[0, 2], W[1, 0])
+            out += ["# the affine velocity field of the deformation, and the spin of its rotation part",
+                    f"variable jam_vaff atom {_g(r)}*{'xyz'[c]}", f"velocity all set {' '.join(vel)} units box",
+                    f"set group all omega {_g(spin[0])} {_g(spin[1])} {_g(spin[2])}"]
+        else:
+            out += ["# the same flow, slower", f"variable jam_s equal {_g(r / prev)}",
+                    *(f"variable jam_v{k} atom v{k}*v_jam_s" for k in "xyz"),
+                    "velocity all set v_jam_vx v_jam_vy v_jam_vz",
+                    *(f"variable jam_w{k} atom c_jam_om[{n + 1}]*v_jam_s" for n, k in enumerate("xyz")),
+                    "set group all omega v_jam_wx v_jam_wy v_jam_wz"]
+        style = _deform_style(p.component, r, base)
+        out += [f"fix jam_def all deform 1 {style} remap v flip no", f"run {int(seg['steps'])} post no",
+                "unfix jam_def"]
+        prev = r
+    out += ["unfix jam_load", "velocity all set 0.0 0.0 0.0", "set group all omega 0.0 0.0 0.0", "run 0 post no",
+            _report(p.label + _LOADED, 0), *_quench(p.label, damping, tols, max_steps), *_dumps(p.directory), ""]
     return "\n".join(out)
+
+
+def _affine_input(p: _Probe, base: dict, dt: float) -> str:
+    """The step path's affine response alone (no quench): the quasi-static path's affine
+    moduli."""
+    return "\n".join(_step_lines(p, base, dt) + [""])
 
 
 def _parse(line: str) -> dict | None:
@@ -434,11 +555,21 @@ class _LammpsProbes:
         atomic_write_text(work / "base.in", _base_input("final.restart", run.dt, damping, tols, max_steps))
         return self._job("base", "base quench")
 
-    def probes(self, work: Path, run: RunState, probes, base: dict, damping, tols, max_steps, jobs) -> list[_Job]:
+    def probes(self, work: Path, run: RunState, probes, base: dict, damping, tols, max_steps, jobs,
+               path: str = "step", loading: dict | None = None) -> list[_Job]:
         from jamanalysis._util import atomic_write_text
 
         out = []
         for p in probes:
+            if path == "quasistatic":
+                # the loading in one process, the affine response (the step path's, no
+                # quench) in another: one read_restart per process
+                text = _qs_input(p, base, run.dt, damping, tols, max_steps, loading[p.label])
+                atomic_write_text(work / f"{p.directory}.in", text)
+                out.append(self._job(p.directory, f"probe {p.label}"))
+                atomic_write_text(work / f"{p.directory}-affine.in", _affine_input(p, base, run.dt))
+                out.append(self._job(f"{p.directory}-affine", f"probe {p.label}, affine response"))
+                continue
             atomic_write_text(work / f"{p.directory}.in", _probe_input(p, base, run.dt, damping, tols, max_steps))
             out.append(self._job(p.directory, f"probe {p.label}"))
         return out
@@ -558,7 +689,7 @@ def strain_probes(run_dir: str | os.PathLike, *, strain: float = DEFAULT_STRAIN,
                   force_tol: float = FORCE_TOL, slide_tol: float = 0.01, jobs: int | None = None,
                   max_steps: int = MAX_STEPS, workdir: str | os.PathLike | None = None,
                   progress: Callable[[str], None] | None = None, timeout: float | None = None,
-                  lmp: list[str] | None = None) -> dict:
+                  lmp: list[str] | None = None, path: str = "step") -> dict:
     """Strain probes of a run directory's final state on its engine, LAMMPS or the
     reference engine (module docstring).
 
@@ -591,6 +722,16 @@ def strain_probes(run_dir: str | os.PathLike, *, strain: float = DEFAULT_STRAIN,
     lmp
         The argv prefix of LAMMPS (default: :class:`jamanalysis.backends.lammps.LammpsProfile`);
         not used for a run of the reference backend.
+    path
+        How each probe strain is applied (:data:`PATHS`): ``"step"`` (default), one affine
+        jump of the cell, particles and histories, then the quench (module docstring);
+        ``"quasistatic"`` (LAMMPS only), the cell deformed slowly by ``fix deform ...
+        erate ... remap v`` (:func:`_qs_input`; segments :data:`QS_SCHEDULE`, final rate
+        |ε| × :data:`QS_RATE`), then the same quench and stress readout. The two agree where
+        no contact is at the Coulomb cap; with contacts at the cap the step path gives the
+        response to a step strain and the quasi-static one the linear branch that the
+        stiffness route computes (docs/moduli.md). On the quasi-static path the affine
+        moduli are still the step path's affine response (a separate process per probe).
 
     Returns
     -------
@@ -605,8 +746,9 @@ def strain_probes(run_dir: str | os.PathLike, *, strain: float = DEFAULT_STRAIN,
         tolerances, steps, measured noise), ``sliding`` (contacts at the cap, made, lost,
         per probe), ``probes`` (per probe: strain, steps, residuals, stresses), ``base``
         (paths of the relaxed base's dumps, while ``workdir`` exists), ``backend`` (the
-        engine that ran the probes: ``"lammps"`` or ``"reference"``), ``timings``,
-        ``notes``.
+        engine that ran the probes: ``"lammps"`` or ``"reference"``), ``path``,
+        ``loading`` (the quasi-static path's schedule, ``None`` on the step path),
+        ``timings``, ``notes``.
 
     Raises
     ------
@@ -614,11 +756,13 @@ def strain_probes(run_dir: str | os.PathLike, *, strain: float = DEFAULT_STRAIN,
         A run directory that cannot be probed (:func:`locate`).
     ParameterError
         A bad strain, damping, tolerance or job count; ``route``: a run of another backend
-        (:data:`PROBE_BACKENDS`).
+        (:data:`PROBE_BACKENDS`); ``probe_path``: an unknown path, or ``"quasistatic"`` on a
+        run of the reference engine.
     BackendError
         The engine missing or failing.
     """
     _check_strain(strain)
+    _check_path(path)
     for name, v in (("damping", damping), ("force_tol", force_tol)):
         if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
             raise ParameterError(name, f"must be a finite positive number, not {v!r}")
@@ -628,6 +772,9 @@ def strain_probes(run_dir: str | os.PathLike, *, strain: float = DEFAULT_STRAIN,
     if int(jobs) != jobs or jobs < 1:
         raise ParameterError("jobs", f"must be a positive integer, not {jobs!r}")
     run = locate(run_dir)
+    if run.backend == "reference" and path != "step":
+        raise ParameterError("probe_path", f"the {path} path runs on LAMMPS only, not on the reference engine of "
+                                           f"this run ({run.path}): use the step path")
     if run.backend == "reference":
         engine = _ReferenceProbes()
     else:
@@ -654,14 +801,14 @@ def strain_probes(run_dir: str | os.PathLike, *, strain: float = DEFAULT_STRAIN,
         work.mkdir(parents=True, exist_ok=True)
     try:
         return _probe_all(run, work, engine, strain, damping, tols, force_tol, fscale, slide_tol, int(jobs),
-                          int(max_steps), say, timeout, t_start, keep=tmp is None)
+                          int(max_steps), say, timeout, t_start, keep=tmp is None, path=path)
     finally:
         if tmp is not None:
             tmp.cleanup()
 
 
 def _probe_all(run: RunState, work: Path, engine, strain, damping, tols, force_tol, fscale, slide_tol, jobs,
-               max_steps, say, timeout, t_start, keep: bool) -> dict:
+               max_steps, say, timeout, t_start, keep: bool, path: str = "step") -> dict:
     (work / "base").mkdir(exist_ok=True)
     job = engine.base(work, run, damping, tols, max_steps)
     t0 = time.perf_counter()
@@ -682,7 +829,13 @@ def _probe_all(run: RunState, work: Path, engine, strain, damping, tols, force_t
     probes = [_Probe(c, s, h, s * h * strain) for h in (1.0, 0.5) for c in _VOIGT for s in (1, -1)]
     for p in probes:
         (work / p.directory / "affine").mkdir(parents=True, exist_ok=True)
-    pending = list(reversed(engine.probes(work, run, probes, base[len(tols)], damping, tols, max_steps, jobs)))
+    if path == "step":
+        loading = None
+        pending = list(reversed(engine.probes(work, run, probes, base[len(tols)], damping, tols, max_steps, jobs)))
+    else:
+        loading = {p.label: _qs_segments(p.strain, run.dt) for p in probes}
+        pending = list(reversed(engine.probes(work, run, probes, base[len(tols)], damping, tols, max_steps, jobs,
+                                              path=path, loading=loading)))
     results: dict[str, dict] = {}
     errors: list[BaseException] = []
     lock = threading.Lock()
@@ -717,14 +870,22 @@ def _probe_all(run: RunState, work: Path, engine, strain, damping, tols, force_t
     t_probes = time.perf_counter() - t0
     if errors:
         raise errors[0]
-    missing = [p.label for p in probes if len(tols) not in results.get(p.label, {})]
+    loaded = {lab[:-len(_LOADED)]: results.pop(lab)[0] for lab in list(results) if lab.endswith(_LOADED)}
+    missing = [p.label for p in probes if len(tols) not in results.get(p.label, {})
+               or 0 not in results[p.label] or (path != "step" and p.label not in loaded)]
     if missing:
         raise BackendError(f"{engine.engine} gave no relaxed stress for the probes {', '.join(missing)} "
                            f"(see {work})")
 
-    return _analyse(run, work, engine, probes, base, results, strain, damping, tols, force_tol, fscale, slide_tol,
-                    jobs, max_steps, keep, {"base_seconds": t_base, "probe_seconds": t_probes, "jobs": jobs,
-                                      "total_seconds": time.perf_counter() - t_start})
+    out = _analyse(run, work, engine, probes, base, results, strain, damping, tols, force_tol, fscale, slide_tol,
+                   jobs, max_steps, keep, {"base_seconds": t_base, "probe_seconds": t_probes, "jobs": jobs,
+                                     "total_seconds": time.perf_counter() - t_start}, loaded=loaded)
+    out["path"] = path
+    out["loading"] = None if loading is None else {
+        "final_rate_per_strain": QS_RATE, "schedule": [list(x) for x in QS_SCHEDULE],
+        "duration": float(sum(seg["steps"] for seg in loading[probes[0].label]) * run.dt),
+        "segments": loading}
+    return out
 
 
 def _dump_stress(frame, cont) -> np.ndarray:
@@ -737,7 +898,7 @@ def _dump_stress(frame, cont) -> np.ndarray:
 
 
 def _analyse(run, work, engine, probes, base, results, strain, damping, tols, force_tol, fscale, slide_tol, jobs,
-             max_steps, keep, timings) -> dict:
+             max_steps, keep, timings, loaded: dict | None = None) -> dict:
     L = len(tols)
     notes = []
     sigma0 = _stress(base[L])
@@ -755,14 +916,19 @@ def _analyse(run, work, engine, probes, base, results, strain, damping, tols, fo
         fa, ca = _read_packing(work / p.directory / "affine" / "atoms.dump",
                                work / p.directory / "affine" / "contacts.dump")
         per[p.label] = _compare_contacts(before, _contact_state(f, c, run.mu, slide_tol))
+        # the quench starts after the affine step (step path) or the loading (quasi-static)
+        r0 = loaded[p.label] if loaded else r[0]
         rows[p.label] = {
             "component": p.component, "strain": _actual_strain(base[L], r[L], p.component),
-            "nominal_strain": p.strain, "steps": r[L]["step"] - r[0]["step"],
-            "steps_first_tolerance": r[1]["step"] - r[0]["step"], "residual_force": r[L]["res"],
+            "nominal_strain": p.strain, "steps": r[L]["step"] - r0["step"],
+            "steps_first_tolerance": r[1]["step"] - r0["step"], "residual_force": r[L]["res"],
             "stress": _voigt(_stress(r[L])), "stress_affine": _voigt(_stress(r[0])),
             "stress_dump": _voigt(_dump_stress(f, c)), "stress_affine_dump": _voigt(_dump_stress(fa, ca)),
             "noise": float(np.max(np.abs(_voigt(_stress(r[1]) - _stress(r[L]))))),
         }
+        if loaded:
+            rows[p.label]["loading_steps"] = r0["step"] - base[L]["step"]
+            rows[p.label]["stress_loaded"] = _voigt(_stress(r0))
     noise["probes"] = max(row["noise"] for row in rows.values())
 
     def pair(comp, scale):
@@ -975,23 +1141,27 @@ def _z_of(frame, cont, mu: float, kt: float) -> float:
 
 def probe_moduli(run_dir: str | os.PathLike, *, route: str = "both", strain: float = DEFAULT_STRAIN,
                  sliding: str = "slip", slide_tol: float = 0.01, progress: Callable[[str], None] | None = None,
-                 **probe_kw) -> dict:
+                 path: str = "step", **probe_kw) -> dict:
     """The elastic moduli of a run directory's final packing by the strain probes
     (:func:`strain_probes`) and/or the stiffness matrix (:func:`jamanalysis.moduli.moduli`),
     as one JSON-ready dict (docs/moduli.md).
 
     ``route``: ``"both"`` (the stiffness route on the probes' relaxed base, so both see
     the same packing), ``"probe"``, or ``"hessian"`` (on ``final/``, no engine).
+    ``path``: the probes' loading path (:func:`strain_probes`), recorded as
+    ``probe_path`` (``None`` on the hessian route, which runs no probe).
     """
     if route not in ROUTES:
         raise ParameterError("route", f"unknown route {route!r} (choose from {', '.join(ROUTES)})")
     _check_options(slide_tol, sliding)
     _check_strain(strain)
+    _check_path(path)
     say = progress or (lambda _m: None)
     run = locate(run_dir, need_state=route != "hessian")
     notes: list[str] = []
     # the run's backend, and the engine that ran the probes (None: no probes)
-    extra: dict = {"run_dir": str(run.path), "backend": run.backend, "probe_backend": None}
+    extra: dict = {"run_dir": str(run.path), "backend": run.backend, "probe_backend": None,
+                   "probe_path": None if route == "hessian" else path}
     probe = hess = None
     t0 = time.perf_counter()
     if route == "hessian":
@@ -1004,7 +1174,7 @@ def probe_moduli(run_dir: str | os.PathLike, *, route: str = "both", strain: flo
             kw = dict(probe_kw)
             if kw.get("workdir") is None:
                 kw["workdir"] = work
-            probe = strain_probes(run.path, strain=strain, slide_tol=slide_tol, progress=progress, **kw)
+            probe = strain_probes(run.path, strain=strain, slide_tol=slide_tol, progress=progress, path=path, **kw)
             frame, cont = _read_packing(probe["base"]["atoms"], probe["base"]["contacts"])
             if route == "both":
                 say("stiffness route on the relaxed base")
@@ -1015,6 +1185,8 @@ def probe_moduli(run_dir: str | os.PathLike, *, route: str = "both", strain: flo
                 extra["Z"] = _z_of(frame, cont, run.mu, run.kt)
         notes += probe.pop("notes")
         extra["probe_backend"] = probe.pop("backend")
+        probe.pop("path")
+        extra["loading"] = probe.pop("loading")
         probe.pop("run")
         probe.pop("base")
         extra["timings"] = probe.pop("timings")
