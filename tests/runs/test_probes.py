@@ -11,7 +11,6 @@ packings are ``-m slow``.
 from __future__ import annotations
 
 import json
-import shlex
 import shutil
 
 import numpy as np
@@ -20,22 +19,14 @@ import pytest
 from jamanalysis.errors import InputError, ParameterError
 from jamanalysis.moduli import VOIGT, moduli
 from jamanalysis.pipeline import iter_frames
-from jamanalysis.runs.params import RunParams
 from jamanalysis.runs.probes import dumps_moduli, locate, probe_moduli, strain_probes
-from jamanalysis.runs.runner import run
+from probe_cases import INDEX as _INDEX
+from probe_cases import kg as _kg
+from probe_cases import make_lammps_run as _make
+from probe_cases import probe_figures as _probe_figures
 
 pytestmark = pytest.mark.lammps
 
-_INDEX = ((0, 0), (1, 1), (2, 2), (1, 2), (0, 2), (0, 1))
-
-
-def _make(lmp, tmp_path_factory, name, **kw):
-    out = tmp_path_factory.mktemp(name) / "run"
-    with pytest.MonkeyPatch.context() as mp:
-        mp.setenv("LAMMPS_COMMAND", shlex.join(lmp))
-        summary = run(RunParams(backend="lammps", method="I", pressure=1e-2, stress="iii", **kw), out)
-    assert summary["jammed"]
-    return out
 
 
 def _probe(lmp, tmp_path_factory, rundir, name, **kw):
@@ -91,21 +82,6 @@ def _affine_central(frame, cont, kn=1.0) -> np.ndarray:
         ds -= sigma * np.trace(eps)
         C[:, b] = [ds[i, j] for i, j in _INDEX]
     return C
-
-
-def _kg(C):
-    C = np.asarray(C)
-    dev = [np.array([1, -1, 0, 0, 0, 0]) / np.sqrt(2), np.array([1, 1, -2, 0, 0, 0]) / np.sqrt(6)]
-    dev += [np.sqrt(2) * np.eye(6)[k] for k in (3, 4, 5)]
-    return C[:3, :3].sum() / 9, np.mean([0.5 * v @ C @ v for v in dev])
-
-
-def _probe_figures(rep):
-    return {"K": rep["bulk_modulus"]["strain_probe"], "G": rep["shear_modulus"]["strain_probe"],
-            "K_affine": rep["affine"]["bulk_modulus"]["strain_probe"],
-            "G_affine": rep["affine"]["shear_modulus"]["strain_probe"],
-            "C": np.asarray(rep["stiffness_tensor"]["strain_probe"]),
-            "C_affine": np.asarray(rep["affine"]["stiffness_tensor"]["strain_probe"])}
 
 
 def _check_routes(rep, frame, cont, mu, tol=0.05):

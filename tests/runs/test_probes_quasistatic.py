@@ -37,40 +37,13 @@ from jamanalysis.pipeline import iter_frames
 from jamanalysis.runs.params import RunParams
 from jamanalysis.runs.probes import locate, probe_moduli, strain_probes
 from jamanalysis.runs.runner import run
+from probe_cases import INDEX as _INDEX
+from probe_cases import jam  # noqa: F401 (a fixture)
+from probe_cases import make_lammps_run as _make
 
 pytestmark = pytest.mark.lammps
 
 _main = importlib.import_module("jamanalysis.cli.main")
-_INDEX = ((0, 0), (1, 1), (2, 2), (1, 2), (0, 2), (0, 1))
-
-
-def _make(lmp, tmp_path_factory, name, **kw):
-    out = tmp_path_factory.mktemp(name) / "run"
-    with pytest.MonkeyPatch.context() as mp:
-        mp.setenv("LAMMPS_COMMAND", shlex.join(lmp))
-        summary = run(RunParams(backend="lammps", method="I", pressure=1e-2, stress="iii", **kw), out)
-    assert summary["jammed"]
-    return out
-
-
-@pytest.fixture
-def jam(monkeypatch, lmp, capsys):
-    """``jamanalyze ARGS...`` in-process with the tests' LAMMPS: (exit code, stdout, stderr)."""
-    registered = _main._register_optional
-
-    def register(sub):
-        registered(sub)
-        if "moduli" not in sub.choices:
-            moduli_cli.register(sub)
-
-    monkeypatch.setattr(_main, "_register_optional", register)
-    monkeypatch.setenv("LAMMPS_COMMAND", shlex.join(lmp))
-
-    def go(*args):
-        code = _main.main([str(a) for a in args])
-        out, err = capsys.readouterr()
-        return code, out, err
-    return go
 
 
 def _base(work: Path):

@@ -29,15 +29,11 @@ from jamanalysis.pipeline import iter_frames  # noqa: E402
 from jamanalysis.runs.params import RunParams  # noqa: E402
 from jamanalysis.runs.probes import locate, probe_moduli, strain_probes  # noqa: E402
 from jamanalysis.runs.runner import run  # noqa: E402
+from probe_cases import INDEX as _INDEX  # noqa: E402
+from probe_cases import kg as _kg  # noqa: E402
+from probe_cases import make_reference_run as _make  # noqa: E402
+from probe_cases import probe_figures as _figures  # noqa: E402
 
-_INDEX = ((0, 0), (1, 1), (2, 2), (1, 2), (0, 2), (0, 1))
-
-
-def _make(tmp_path_factory, name, **kw):
-    out = tmp_path_factory.mktemp(name) / "run"
-    summary = run(RunParams(backend="reference", method="I", pressure=1e-2, stress="iii", **kw), out)
-    assert summary["jammed"]
-    return out
 
 
 def _probe(tmp_path_factory, rundir, name, **kw):
@@ -95,21 +91,6 @@ def _affine_normal_tensor(frame, cont, h=1e-6, kn=1.0) -> np.ndarray:
         ds = (s[0] - s[1]) / (2 * h)
         C[:, b] = [ds[i, j] for i, j in _INDEX]
     return C
-
-
-def _kg(C):
-    C = np.asarray(C)
-    dev = [np.array([1, -1, 0, 0, 0, 0]) / np.sqrt(2), np.array([1, 1, -2, 0, 0, 0]) / np.sqrt(6)]
-    dev += [np.sqrt(2) * np.eye(6)[k] for k in (3, 4, 5)]
-    return C[:3, :3].sum() / 9, np.mean([0.5 * v @ C @ v for v in dev])
-
-
-def _figures(rep):
-    return {"K": rep["bulk_modulus"]["strain_probe"], "G": rep["shear_modulus"]["strain_probe"],
-            "K_affine": rep["affine"]["bulk_modulus"]["strain_probe"],
-            "G_affine": rep["affine"]["shear_modulus"]["strain_probe"],
-            "C": np.asarray(rep["stiffness_tensor"]["strain_probe"]),
-            "C_affine": np.asarray(rep["affine"]["stiffness_tensor"]["strain_probe"])}
 
 
 def _check_routes(rep, frame, cont, mu, tol):
