@@ -1,4 +1,5 @@
-"""How many cores this process may use now, for the kernels and parsers that can thread.
+"""The compiled kernels (:func:`native_kernels`), and how many cores this process may use
+now, for the kernels and parsers that can thread.
 
 A thread waiting for a core another process holds makes a parse or search slower, not
 faster (measured on the loaded 2-core development machine: pyarrow's pool parsed the wide
@@ -10,6 +11,16 @@ from __future__ import annotations
 
 import os
 import time
+
+def native_kernels():
+    """The compiled kernels (``jamanalysis._native``), or None where the package was
+    installed without them (no C compiler): the callers then take their pure-Python paths."""
+    try:
+        from . import _native as mod
+    except ImportError:
+        return None
+    return mod
+
 
 #: Threads the analysis may use: None decides by the machine (:func:`spare_cores`);
 #: worker processes that each analyse a frame set 1 (the processes are the parallelism).

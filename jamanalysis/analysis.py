@@ -18,6 +18,7 @@ from typing import Callable, Mapping
 
 import numpy as np
 
+from ._cores import native_kernels
 from .contacts import Contacts, contacts_from_positions, thin_cell
 from .errors import ParameterError
 from .fabric import fabric_records
@@ -67,7 +68,7 @@ def _peel(n: int, i: np.ndarray, j: np.ndarray, min_contacts: int,
     something."""
     ii, jj = np.asarray(i), np.asarray(j)
     if n and ii.size:
-        native = _native()
+        native = native_kernels()
         if native is not None:  # the same rounds, in one pass over an adjacency list
             keep = np.empty(n, dtype=np.uint8)
             rounds = native.peel(n, np.ascontiguousarray(ii, dtype=np.int64),
@@ -75,14 +76,6 @@ def _peel(n: int, i: np.ndarray, j: np.ndarray, min_contacts: int,
                                  -1 if max_rounds is None else int(max_rounds), keep)
             return keep == 0, rounds
     return _peel_numpy(n, ii, jj, min_contacts, max_rounds)
-
-
-def _native():
-    try:
-        from . import _native as mod
-    except ImportError:  # installed without the compiled kernels
-        return None
-    return mod
 
 
 def _peel_numpy(n: int, ii: np.ndarray, jj: np.ndarray, min_contacts: int,

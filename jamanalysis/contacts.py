@@ -16,6 +16,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ._cores import native_kernels
 from .box import Box, transform
 from .errors import InputError
 from .frame import Frame
@@ -261,16 +262,6 @@ def contacts_from_positions(frame: Frame, *, precision: DumpPrecision | None = N
     return c
 
 
-def _native():
-    """The compiled kernels (jamanalysis._native), or None where the package was installed
-    without them (no C compiler)."""
-    try:
-        from . import _native as mod
-    except ImportError:
-        return None
-    return mod
-
-
 def _cells(box: Box, s: np.ndarray, cutoff: float, n: int):
     """Search cells per dimension (each at least ``cutoff`` wide across), the fractional
     range they cover, or None when a periodic dimension holds fewer than three."""
@@ -302,7 +293,7 @@ def _cell_list_touching(frame: Frame, s: np.ndarray, wrap: np.ndarray, cutoff: f
     across). The separations are r_i − r_j − h k from the positions as read, k the integer
     image counts, as :meth:`Box.minimum_image` computes them. None when the kernels are
     missing or the cell too thin for them."""
-    mod = _native()
+    mod = native_kernels()
     if mod is None:
         return None
     n = frame.n

@@ -34,6 +34,7 @@ import copy
 
 import numpy as np
 
+from ._cores import native_kernels
 from .contacts import Contacts
 
 __all__ = ["FABRIC_KEYS", "second_moment", "fabric_tensors", "anisotropy", "fabric_record", "fabric_records"]
@@ -170,7 +171,7 @@ def fabric_records(contacts: Contacts, keep: np.ndarray) -> tuple[dict, dict]:
     if contacts.n == 0:
         empty = _record(fabric_tensors(contacts.rij), 0)
         return empty, copy.deepcopy(empty)
-    mod = _native()
+    mod = native_kernels()
     if mod is not None:
         return _records_native(mod, contacts.rij, fn, ft, np.asarray(keep, dtype=bool))
     r, nn = _products(np.asarray(contacts.rij, dtype=np.float64))
@@ -183,14 +184,6 @@ def fabric_records(contacts: Contacts, keep: np.ndarray) -> tuple[dict, dict]:
                             None if fn is None else np.compress(keep, fn),
                             None if ft is None else np.compress(keep, ft)), int(np.count_nonzero(keep)))
     return everything, kept
-
-
-def _native():
-    try:
-        from . import _native as mod
-    except ImportError:  # installed without the compiled kernels
-        return None
-    return mod
 
 
 def _records_native(mod, rij, fn, ft, keep: np.ndarray) -> tuple[dict, dict]:
@@ -242,7 +235,7 @@ def fabric_record(contacts: Contacts, keep: np.ndarray | None = None) -> dict:
         ``second_moment`` as 6-lists (xx, yy, zz, xy, xz, yz) or None (no forces, no
         contacts), ``anisotropy`` {the four tensors' sqrt(3/2 a : a)} and ``n_contacts``.
     """
-    mod = _native()
+    mod = native_kernels()
     if mod is not None and contacts.n:  # the same sums as fabric_records, to the last bit
         mask = np.ones(contacts.n, dtype=bool) if keep is None else np.asarray(keep, dtype=bool)
         fn = ft = None

@@ -23,7 +23,7 @@ from pathlib import Path
 from typing import Any, Callable, Iterator
 
 from . import _cores
-from .contacts import Contacts, _native, contacts_from_local, contacts_from_positions
+from .contacts import Contacts, contacts_from_local, contacts_from_positions
 from .errors import InputError, JamError, ParameterError
 from .frame import Frame
 from .io import _columns
@@ -383,7 +383,7 @@ def map_frames(fn: Callable[[Frame, Contacts], Any], atoms: str | os.PathLike,
         return
     # imported once here, before the workers fork, rather than in each of them
     _columns._arrow()
-    if ctx.local is None and _native() is None:  # the k-d tree of contacts_from_positions
+    if ctx.local is None and _cores.native_kernels() is None:  # the k-d tree of contacts_from_positions
         import scipy.spatial  # noqa: F401
     pool = _pool(ctx, jobs)
     inflight: deque = deque()

@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 from numpy.testing import assert_array_equal
 
-from jamanalysis import analysis, contacts
+from jamanalysis import _cores, analysis, contacts
 from jamanalysis.box import Box
 from jamanalysis.contacts import contacts_from_positions
 from jamanalysis.frame import Frame
@@ -22,7 +22,7 @@ from conftest import missing_engine
 
 @pytest.fixture(scope="module")
 def native():
-    mod = contacts._native()
+    mod = _cores.native_kernels()
     if mod is None:
         missing_engine("the compiled kernels (jamanalysis._native)")
     return mod

@@ -23,7 +23,7 @@ from typing import Sequence
 
 import numpy as np
 
-from .._cores import spare_cores
+from .._cores import native_kernels, spare_cores
 from ..errors import InputError
 
 
@@ -54,14 +54,6 @@ def _arrow():
     return pa, pacsv
 
 
-def _native():
-    try:
-        from .. import _native as mod
-    except ImportError:  # installed without the compiled kernels
-        return None
-    return mod
-
-
 def _parse_arrow(data, header, usecols, int_cols) -> dict[str, np.ndarray] | None:
     """The columns by pyarrow's CSV reader, or None when it refuses the text (the caller
     then asks pandas, which reads what it can and words the errors)."""
@@ -80,7 +72,7 @@ def _parse_arrow(data, header, usecols, int_cols) -> dict[str, np.ndarray] | Non
     # scan for an empty field (0.015 s for the 109 MB wide frame) finds it and the others
     # columns are left unparsed; without the kernels they are read as strings whose empty
     # fields are nulls (+15 % of the parse). Either way pandas then words the error.
-    native = _native()
+    native = native_kernels()
     if native is not None:
         if native.empty_field(data, 0, len(data)) >= 0:
             return None

@@ -18,6 +18,7 @@ import zlib
 
 import numpy as np
 
+from .._cores import native_kernels
 from ..errors import InputError
 
 CHUNK = 1 << 22
@@ -299,12 +300,10 @@ def _nth_newline(buf, pos: int, end: int, need: int) -> tuple[int, int]:
     """Scan ``buf[pos:end]`` (a memory map) in blocks for up to ``need`` newlines: returns
     the offset just past the last one counted and how many were counted. Blocks start at
     64 KiB and double up to 4 MiB, so that a small frame is not scanned past by much."""
-    try:
-        from .. import _native
-    except ImportError:  # installed without the compiled kernels: numpy, block by block
-        _native = None
-    if _native is not None:  # memchr: 0.02 s for the 217 MB benchmark trajectory, numpy 0.15 s
-        return _native.newlines(buf, pos, end, need)
+    native = native_kernels()
+    if native is not None:  # memchr: 0.02 s for the 217 MB benchmark trajectory, numpy 0.15 s
+        return native.newlines(buf, pos, end, need)
+    # installed without the compiled kernels: numpy, block by block
     count = 0
     block = 1 << 16
     while pos < end and count < need:
